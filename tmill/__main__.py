@@ -1,0 +1,3 @@
+from tmill.cli import main
+
+raise SystemExit(main())

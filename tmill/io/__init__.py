@@ -1,0 +1,5 @@
+"""Run files: the HDF5 (H5MD-style) file a simulation writes and every analysis reads."""
+
+from tmill.io.runfile import RunFile, RunWriter
+
+__all__ = ["RunFile", "RunWriter"]

@@ -1,0 +1,369 @@
+"""The run file: one HDF5 file per run, in an H5MD-style layout (see docs/file-format.md).
+
+Writing appends one frame at a time and flushes, so a killed run leaves a file that opens and holds
+every frame up to the last flush. Frame ``k`` is committed once the shared ``step`` dataset (written
+last, fill value -1) holds a non-negative entry ``k``; readers ignore anything past the last committed
+frame. Needs h5py and numpy only (no Taichi).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import h5py
+import numpy as np
+
+from tmill.errors import OutputError, RunFileError
+from tmill.frame import Contacts, Frame
+
+FORMAT_NAME = "tmill-run"
+FORMAT_VERSION = 1
+
+GRAINS = "/particles/grains"
+#: Per-grain time series: name -> (trailing shape as a function of N, dtype, unit).
+GRAIN_SERIES: dict[str, tuple[tuple[int, ...], str, str]] = {
+    "position": ((2,), "f8", "cm"),
+    "velocity": ((2,), "f8", "cm s-1"),
+    "angle": ((), "f8", "rad"),
+    "omega": ((), "f8", "rad s-1"),
+    "pressure": ((), "f8", "dyn"),
+}
+#: Scalar time series under /observables: name -> unit.
+OBSERVABLES: dict[str, str] = {
+    "drum_omega": "rad s-1",
+    "wall_torque": "dyn cm",
+    "wall_work": "erg",
+    "kinetic_energy": "erg",
+}
+CONTACT_FIELDS: dict[str, tuple[str, str]] = {
+    "i": ("i4", ""),
+    "j": ("i4", ""),
+    "fn": ("f8", "dyn"),
+    "ft": ("f8", "dyn"),
+}
+
+
+@dataclass
+class RunMeta:
+    """What a run file records about how it was made (all JSON-serialisable)."""
+
+    scene: dict[str, Any]
+    scene_name: str
+    scene_source: str = ""
+    seed: int | None = None
+    dt: float = 0.0
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+def _check_writable(path: Path, overwrite: bool) -> None:
+    if path.exists() and not overwrite:
+        raise OutputError(f"{path}: already exists; pass --overwrite to replace it or choose --out")
+    parent = path.parent if str(path.parent) else Path(".")
+    if not parent.is_dir():
+        raise OutputError(f"{path}: directory {parent} does not exist; create it or choose --out")
+    if not os.access(parent, os.W_OK):
+        raise OutputError(f"{path}: directory {parent} is not writable; choose another --out")
+
+
+class RunWriter:
+    """Appends frames to a new run file.
+
+    ``quantities`` names the per-grain series to record (``position`` and ``pressure`` always);
+    ``contacts`` says whether to record the contact list. ``static`` holds time-independent grain
+    arrays ``radius``, ``mass``, ``inertia`` (N,). Use as a context manager or call :meth:`close`.
+    """
+
+    def __init__(
+        self,
+        path: str | os.PathLike,
+        meta: RunMeta,
+        static: dict[str, np.ndarray],
+        quantities: tuple[str, ...] = tuple(GRAIN_SERIES),
+        contacts: bool = True,
+        overwrite: bool = False,
+        versions: dict[str, str] | None = None,
+    ) -> None:
+        self.path = Path(path)
+        _check_writable(self.path, overwrite)
+        unknown = set(quantities) - set(GRAIN_SERIES)
+        if unknown:
+            raise ValueError(f"unknown quantities {sorted(unknown)}")
+        self.quantities = tuple(q for q in GRAIN_SERIES if q in set(quantities) | {"position", "pressure"})
+        self.contacts = contacts
+        n = int(static["radius"].shape[0])
+        self.n = n
+        try:
+            self._f = h5py.File(self.path, "w")
+        except OSError as exc:
+            raise OutputError(f"{self.path}: cannot create ({exc.strerror or exc}); check the path") from None
+        f = self._f
+        h5 = f.create_group("h5md")
+        h5.attrs["version"] = np.array([1, 1], dtype=np.int32)
+        creator = h5.create_group("creator")
+        creator.attrs["name"] = "tmill"
+        versions = versions or {}
+        creator.attrs["version"] = versions.get("tmill", "")
+        h5.create_group("author").attrs["name"] = os.environ.get("USER", "tmill user")
+        params = f.create_group("parameters")
+        params.attrs["format"] = FORMAT_NAME
+        params.attrs["format_version"] = FORMAT_VERSION
+        params.attrs["scene_json"] = json.dumps(meta.scene, sort_keys=True)
+        params.attrs["scene_name"] = meta.scene_name
+        params.attrs["scene_source"] = meta.scene_source
+        params.attrs["seed"] = -1 if meta.seed is None else int(meta.seed)
+        params.attrs["dt"] = float(meta.dt)
+        for k, v in versions.items():
+            params.attrs[f"{k}_version"] = v
+        params.attrs["extra_json"] = json.dumps(meta.extra, sort_keys=True)
+        params.attrs["status"] = "running"
+
+        grains = f.create_group(GRAINS)
+        for name, unit in (("radius", "cm"), ("mass", "g"), ("inertia", "g cm2")):
+            ds = grains.create_dataset(name, data=np.asarray(static[name], dtype=np.float64))
+            ds.attrs["unit"] = unit
+        # One shared step/time pair, hard-linked into every time-series group (H5MD allows this);
+        # ``step`` is resized and written last in each append, so it is the commit marker.
+        fr = min(256, 1 << 20)
+        self._step = f.create_dataset(
+            "/frames/step", shape=(0,), maxshape=(None,), dtype="i8", chunks=(fr,), fillvalue=-1
+        )
+        self._time = f.create_dataset(
+            "/frames/time", shape=(0,), maxshape=(None,), dtype="f8", chunks=(fr,), fillvalue=np.nan
+        )
+        self._time.attrs["unit"] = "s"
+        self._series: dict[str, h5py.Dataset] = {}
+        for name in self.quantities:
+            tail, dtype, unit = GRAIN_SERIES[name]
+            g = grains.create_group(name)
+            ds = g.create_dataset(
+                "value", shape=(0, n, *tail), maxshape=(None, n, *tail), dtype=dtype,
+                chunks=(1, n, *tail),
+            )
+            ds.attrs["unit"] = unit
+            g["step"] = self._step
+            g["time"] = self._time
+            self._series[name] = ds
+        self._obs: dict[str, h5py.Dataset] = {}
+        for name, unit in OBSERVABLES.items():
+            g = f.create_group(f"/observables/{name}")
+            ds = g.create_dataset("value", shape=(0,), maxshape=(None,), dtype="f8", chunks=(fr,))
+            ds.attrs["unit"] = unit
+            g["step"] = self._step
+            g["time"] = self._time
+            self._obs[name] = ds
+        self._contacts: dict[str, h5py.Dataset] = {}
+        if contacts:
+            cg = f.create_group("contacts")
+            cg.attrs["description"] = (
+                "ragged per-frame contact lists: frame k is rows offset[k]:offset[k+1]; "
+                "j = -1 drum wall, j = -2-k straight wall k"
+            )
+            for name, (dtype, unit) in CONTACT_FIELDS.items():
+                ds = cg.create_dataset(name, shape=(0,), maxshape=(None,), dtype=dtype, chunks=(8192,))
+                if unit:
+                    ds.attrs["unit"] = unit
+                self._contacts[name] = ds
+            self._offset = cg.create_dataset(
+                "offset", shape=(1,), maxshape=(None,), dtype="i8", chunks=(fr,), data=[0]
+            )
+        f.flush()
+
+    @classmethod
+    def reopen(cls, path: str | os.PathLike, frames: int) -> RunWriter:
+        """Reopen an interrupted run file for appending, truncated to its first ``frames`` frames."""
+        self = cls.__new__(cls)
+        self.path = Path(path)
+        try:
+            self._f = h5py.File(self.path, "a")
+        except OSError as exc:
+            raise RunFileError(f"{self.path}: cannot reopen for --resume ({exc})") from None
+        f = self._f
+        self._step, self._time = f["/frames/step"], f["/frames/time"]
+        grains = f[GRAINS]
+        self.n = int(grains["radius"].shape[0])
+        self.quantities = tuple(q for q in GRAIN_SERIES if q in grains)
+        self._series = {q: grains[q]["value"] for q in self.quantities}
+        self._obs = {k: f[f"/observables/{k}/value"] for k in OBSERVABLES}
+        self.contacts = "contacts" in f
+        self._contacts = {}
+        if self.contacts:
+            self._contacts = {k: f["contacts"][k] for k in CONTACT_FIELDS}
+            self._offset = f["contacts/offset"]
+            end = int(self._offset[frames])
+            self._offset.resize(frames + 1, axis=0)
+            for ds in self._contacts.values():
+                ds.resize(end, axis=0)
+        for ds in (*self._series.values(), *self._obs.values(), self._step, self._time):
+            ds.resize(frames, axis=0)
+        f["parameters"].attrs["status"] = "running"
+        f.flush()
+        return self
+
+    @property
+    def frames(self) -> int:
+        return int(self._step.shape[0])
+
+    def append(self, frame: Frame, observables: dict[str, float]) -> None:
+        """Write one frame and flush. ``observables`` has a value for each name in OBSERVABLES."""
+        k = self.frames
+        try:
+            for name, ds in self._series.items():
+                value = getattr(frame, name)
+                ds.resize(k + 1, axis=0)
+                ds[k] = value
+            for name, ds in self._obs.items():
+                ds.resize(k + 1, axis=0)
+                ds[k] = observables.get(name, np.nan)
+            if self.contacts:
+                c = frame.contacts
+                start = int(self._offset[k])
+                end = start + len(c)
+                for name, ds in self._contacts.items():
+                    ds.resize(end, axis=0)
+                    ds[start:end] = getattr(c, name)
+                self._offset.resize(k + 2, axis=0)
+                self._offset[k + 1] = end
+            self._time.resize(k + 1, axis=0)
+            self._time[k] = frame.time
+            self._step.resize(k + 1, axis=0)
+            self._step[k] = frame.step
+            self._f.flush()
+        except OSError as exc:
+            raise OutputError(
+                f"{self.path}: writing frame {k} failed ({exc}); frames 0..{k - 1} are intact "
+                "(disk full or file size limit?)"
+            ) from None
+
+    def close(self, status: str = "complete") -> None:
+        if self._f.id.valid:
+            try:
+                self._f["parameters"].attrs["status"] = status
+            finally:
+                self._f.close()
+
+    def __enter__(self) -> RunWriter:
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        self.close("complete" if exc_type is None else "interrupted")
+
+
+class RunFile:
+    """Read access to a run file (possibly truncated by a killed run).
+
+    ``n_frames`` counts committed frames; ``truncated`` is True when the writer did not finish
+    (status other than ``complete``) — the frames present are still consistent.
+    """
+
+    def __init__(self, path: str | os.PathLike) -> None:
+        self.path = Path(path)
+        if not self.path.exists():
+            raise RunFileError(f"{self.path}: no such file")
+        try:
+            self._f = h5py.File(self.path, "r")
+        except OSError:
+            raise RunFileError(f"{self.path}: not an HDF5 file (or damaged beyond reading)") from None
+        f = self._f
+        try:
+            params = f["parameters"].attrs
+            if params.get("format") != FORMAT_NAME:
+                raise KeyError
+            self.scene: dict[str, Any] = json.loads(params["scene_json"])
+        except (KeyError, ValueError, TypeError):
+            self._f.close()
+            raise RunFileError(f"{self.path}: not a tmill run file (no /parameters format tag)") from None
+        self.meta = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in params.items()}
+        self.status = str(self.meta.get("status", ""))
+        steps = f["/frames/step"][...]
+        committed = int(np.argmax(steps < 0)) if (steps < 0).any() else len(steps)
+        lengths = [committed]
+        grains = f[GRAINS]
+        self.quantities = tuple(q for q in GRAIN_SERIES if q in grains)
+        lengths += [grains[q]["value"].shape[0] for q in self.quantities]
+        self.has_contacts = "contacts" in f
+        if self.has_contacts:
+            off = f["contacts/offset"]
+            lengths.append(off.shape[0] - 1)
+            rows = min(f["contacts"][k].shape[0] for k in CONTACT_FIELDS)
+            # Frames whose contact rows were not all written are not committed.
+            valid = int(np.searchsorted(off[...], rows, side="right")) - 1
+            lengths.append(valid)
+        self.n_frames = max(0, min(lengths))
+        self.truncated = self.status != "complete"
+        self.step = steps[: self.n_frames]
+        self.time = f["/frames/time"][: self.n_frames]
+        self.radius = grains["radius"][...]
+        self.mass = grains["mass"][...]
+        self.inertia = grains["inertia"][...]
+        mill = self.scene.get("mill")
+        self.drum_diameter = None if not mill else float(mill["diameter"])
+
+    def __len__(self) -> int:
+        return self.n_frames
+
+    @property
+    def n(self) -> int:
+        return int(self.radius.shape[0])
+
+    def series(self, name: str) -> np.ndarray:
+        """Per-grain series (F, N, ...) or observable (F,) by name, committed frames only."""
+        f = self._f
+        if name in GRAIN_SERIES:
+            if name not in self.quantities:
+                raise RunFileError(f"{self.path}: this run did not record '{name}' (see [output])")
+            return f[GRAINS][name]["value"][: self.n_frames]
+        if name in OBSERVABLES:
+            return f[f"/observables/{name}/value"][: self.n_frames]
+        raise KeyError(name)
+
+    def contacts(self, k: int) -> Contacts:
+        if not self.has_contacts:
+            raise RunFileError(f"{self.path}: this run did not record contacts (output.contacts)")
+        c = self._f["contacts"]
+        a, b = int(c["offset"][k]), int(c["offset"][k + 1])
+        return Contacts(c["i"][a:b], c["j"][a:b], c["fn"][a:b], c["ft"][a:b])
+
+    def frame(self, k: int) -> Frame:
+        if not -self.n_frames <= k < self.n_frames:
+            raise IndexError(f"frame {k} out of range (file has {self.n_frames})")
+        k %= self.n_frames
+        g = self._f[GRAINS]
+
+        def get(q: str) -> np.ndarray | None:
+            return g[q]["value"][k] if q in self.quantities else None
+
+        return Frame(
+            step=int(self.step[k]),
+            time=float(self.time[k]),
+            position=g["position"]["value"][k],
+            radius=self.radius,
+            pressure=g["pressure"]["value"][k],
+            contacts=self.contacts(k) if self.has_contacts else Contacts.empty(),
+            velocity=get("velocity"),
+            angle=get("angle"),
+            omega=get("omega"),
+            mass=self.mass,
+            inertia=self.inertia,
+            drum_diameter=self.drum_diameter,
+            drum_omega=float(self._f["/observables/drum_omega/value"][k]),
+            wall_torque=float(self._f["/observables/wall_torque/value"][k]),
+        )
+
+    def frames(self, start: int = 0, stop: int | None = None) -> Iterator[Frame]:
+        stop = self.n_frames if stop is None else min(stop, self.n_frames)
+        for k in range(start, stop):
+            yield self.frame(k)
+
+    def close(self) -> None:
+        self._f.close()
+
+    def __enter__(self) -> RunFile:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
