@@ -1,0 +1,247 @@
+"""The fused kernels of one simulation, specialised with ``ti.static`` on what its scene uses.
+
+One step, in this fixed order: predict every grain → if some grain moved more than 0.45 × skin
+since the last build, rebuild the Verlet list at the predicted positions → forces (grain pairs,
+drum, straight walls, gravity) → correct every grain → guards (NaN; overlaps are checked where
+they are computed). ``advance`` runs K such steps in one serial kernel call: at N ≲ 10⁴ on a CPU
+the ~20 µs launch cost of a kernel would otherwise dominate, and a serial loop makes the force
+summation order, hence the result, bitwise reproducible.
+
+Frame quantities (pressure, contact list) come from ``measure``, which evaluates the same force
+routine at the current state without touching the integration state, so recording frames does
+not change the trajectory.
+"""
+
+# No "from __future__ import annotations": Taichi reads kernel annotations as objects.
+
+import taichi as ti
+
+from tmill.engine.contact import make_pair_law
+from tmill.engine.integrators import make_integrator
+from tmill.engine.neighbours import make_neighbours
+from tmill.engine.spec import Spec
+from tmill.engine.state import FAULT_LIST, FAULT_NAN, FAULT_OVERLAP, State
+from tmill.frame import DRUM, WALL_BASE
+
+
+class Kernels:
+    """Compiled entry points: ``advance(K, Ω, step0) -> steps done``, ``measure(Ω)``,
+    ``rebuild()``, ``initialise(Ω)``."""
+
+    def __init__(self, spec: Spec, st: State) -> None:
+        n = spec.n
+        dt = spec.dt
+        law = make_pair_law(spec)
+        predict, correct, velocity = make_integrator(spec, st)
+        _cell_of, rebuild, displacement2 = make_neighbours(spec, st)
+        q, radius, mass = st.q, st.radius, st.mass
+        guard = spec.guard_overlap
+        rebuild_d2 = (0.45 * spec.skin) ** 2
+        valid_d2 = (0.5 * spec.skin) ** 2
+        tangential, gravity = spec.tangential, spec.gravity
+        has_drum, drum_r = spec.has_drum, spec.drum_radius
+        walls = spec.walls
+        track = spec.track_dissipation
+        tiny = 1e-12
+
+        @ti.func
+        def pos(i):
+            return ti.Vector([q[0, i][0], q[0, i][1]])
+
+        @ti.func
+        def flag_overlap(step, i, ratio):
+            if ratio > guard and st.fault[None] == 0:
+                st.fault[None] = FAULT_OVERLAP
+                st.fault_step[None] = step
+                st.fault_grain[None] = i
+                st.fault_value[None] = ratio
+
+        @ti.func
+        def record(i, j, fn, ft):
+            k = st.n_contacts[None]
+            st.c_i[k] = i
+            st.c_j[k] = j
+            st.c_fn[k] = fn
+            st.c_ft[k] = ft
+            st.n_contacts[None] = k + 1
+
+        @ti.func
+        def wall_contact(i, step, xi, ri, vi, nrm, wall_v, code, rec: ti.template()):
+            """Grain i against a wall with inward normal ``nrm``, surface velocity ``wall_v``."""
+            meff = mass[i]
+            dv = ti.Vector([vi[0], vi[1]]) - wall_v
+            vn = dv.dot(nrm)
+            t = ti.Vector([-nrm[1], nrm[0]])
+            gt = 0.0
+            if ti.static(tangential):
+                gt = dv.dot(t) - ri * vi[2]
+            fn, ft, pn, pt = law(xi, vn, gt, meff)
+            f = fn * nrm + ft * t
+            st.force[i] += ti.Vector([f[0], f[1], -ri * ft])
+            st.pressure[i] += fn
+            flag_overlap(step, i, xi / ri)
+            if ti.static(rec):
+                record(i, code, fn, ft)
+            return ft, pn, pt
+
+        @ti.func
+        def forces(step, omega, rec: ti.template()):
+            """Forces, torques and pressures at the current q.
+
+            Returns the drum torque on the grains (dyn cm) and the normal and tangential
+            dissipation rates (erg/s; zero unless the ledger is tracked).
+            """
+            for i in range(n):
+                st.force[i] = ti.Vector([0.0, 0.0, 0.0])
+                st.pressure[i] = 0.0
+            if ti.static(rec):
+                st.n_contacts[None] = 0
+            torque = 0.0
+            power_n = 0.0
+            power_t = 0.0
+            for i in range(n):
+                xi = pos(i)
+                vi = velocity(i)
+                ri = radius[i]
+                mi = mass[i]
+                for s in range(st.nb_start[i], st.nb_start[i + 1]):
+                    j = st.nb_list[s]
+                    d = xi - pos(j)
+                    rj = radius[j]
+                    rsum = ri + rj
+                    dist2 = d.dot(d)
+                    if dist2 < rsum * rsum:
+                        dist = ti.sqrt(dist2)
+                        # Coincident centres: any fixed normal keeps the force finite and
+                        # pushes the pair apart deterministically.
+                        nrm = ti.Vector([1.0, 0.0])
+                        if dist > tiny * rsum:
+                            nrm = d / dist
+                        overlap = rsum - dist
+                        vj = velocity(j)
+                        mj = mass[j]
+                        meff = mi * mj / (mi + mj)
+                        dv = ti.Vector([vi[0] - vj[0], vi[1] - vj[1]])
+                        vn = dv.dot(nrm)
+                        t = ti.Vector([-nrm[1], nrm[0]])
+                        gt = 0.0
+                        if ti.static(tangential):
+                            gt = dv.dot(t) - (ri * vi[2] + rj * vj[2])
+                        fn, ft, pn, pt = law(overlap, vn, gt, meff)
+                        f = fn * nrm + ft * t
+                        st.force[i] += ti.Vector([f[0], f[1], -ri * ft])
+                        st.force[j] += ti.Vector([-f[0], -f[1], -rj * ft])
+                        st.pressure[i] += fn
+                        st.pressure[j] += fn
+                        if ti.static(track):
+                            power_n += pn
+                            power_t += pt
+                        flag_overlap(step, i, overlap / ti.min(ri, rj))
+                        if ti.static(rec):
+                            record(i, j, fn, ft)
+                if ti.static(has_drum):
+                    r = xi.norm()
+                    overlap = ri + r - drum_r
+                    if overlap > 0.0:
+                        nrm = ti.Vector([0.0, 1.0])
+                        if r > tiny * drum_r:
+                            nrm = -xi / r
+                        p = -drum_r * nrm  # contact point on the wall
+                        wall_v = omega * ti.Vector([-p[1], p[0]])
+                        ft, pn, pt = wall_contact(i, step, overlap, ri, vi, nrm, wall_v, DRUM, rec)
+                        torque += -drum_r * ft
+                        if ti.static(track):
+                            power_n += pn
+                            power_t += pt
+                for w in ti.static(range(len(walls))):
+                    px, py, nx, ny = ti.static(walls[w])
+                    nrm = ti.Vector([nx, ny])
+                    dist = (xi - ti.Vector([px, py])).dot(nrm)
+                    overlap = ri - dist
+                    if overlap > 0.0:
+                        _ft, pn, pt = wall_contact(i, step, overlap, ri, vi, nrm,
+                                                   ti.Vector([0.0, 0.0]), WALL_BASE - w, rec)
+                        if ti.static(track):
+                            power_n += pn
+                            power_t += pt
+            return torque, power_n, power_t
+
+        @ti.func
+        def accelerate_and_correct(step):
+            for i in range(n):
+                f = st.force[i]
+                a = ti.Vector([f[0] * st.inv_mass[i], f[1] * st.inv_mass[i],
+                               f[2] * st.inv_inertia[i]])
+                if ti.static(gravity != 0.0):
+                    a[1] -= gravity
+                correct(i, a)
+                x = q[0, i]
+                v = q[1, i]
+                bad = ti.math.isnan(x[0] + x[1] + v[0] + v[1]) or ti.math.isinf(x[0] + x[1])
+                if bad and st.fault[None] == 0:
+                    st.fault[None] = FAULT_NAN
+                    st.fault_step[None] = step
+                    st.fault_grain[None] = i
+
+        @ti.func
+        def one_step(step, omega):
+            maxd2 = 0.0
+            for i in range(n):
+                predict(i)
+                maxd2 = ti.max(maxd2, displacement2(i))
+            if maxd2 > rebuild_d2:
+                rebuild()
+            torque, power_n, power_t = forces(step, omega, False)
+            st.torque_sum[None] += torque
+            st.torque_steps[None] += 1
+            st.work[None] += torque * omega * dt
+            if ti.static(track):
+                st.diss_n[None] += power_n * dt
+                st.diss_t[None] += power_t * dt
+            accelerate_and_correct(step)
+
+        @ti.kernel
+        def advance(nsteps: ti.i32, omega: ti.f64, step0: ti.i64) -> ti.i32:
+            done = 0
+            ti.loop_config(serialize=True)
+            for s in range(nsteps):
+                if st.fault[None] == 0:
+                    one_step(step0 + s, omega)
+                    done += 1
+            return done
+
+        @ti.kernel
+        def measure(omega: ti.f64, step: ti.i64):
+            ti.loop_config(serialize=True)
+            for _ in range(1):
+                for i in range(n):
+                    if displacement2(i) > valid_d2 and st.fault[None] == 0:
+                        st.fault[None] = FAULT_LIST
+                        st.fault_step[None] = step
+                        st.fault_grain[None] = i
+                forces(step, omega, True)
+
+        @ti.kernel
+        def rebuild_kernel():
+            ti.loop_config(serialize=True)
+            for _ in range(1):
+                rebuild()
+
+        @ti.kernel
+        def initialise(omega: ti.f64):
+            # Start the scheme with the true initial acceleration in q₂ (higher orders zero).
+            ti.loop_config(serialize=True)
+            for _ in range(1):
+                forces(0, omega, False)
+                for i in range(n):
+                    f = st.force[i]
+                    a = ti.Vector([f[0] * st.inv_mass[i], f[1] * st.inv_mass[i],
+                                   f[2] * st.inv_inertia[i]])
+                    if ti.static(gravity != 0.0):
+                        a[1] -= gravity
+                    q[2, i] = 0.5 * dt * dt * a
+
+        self.advance = advance
+        self.measure = measure
+        self.rebuild = rebuild_kernel
+        self.initialise = initialise

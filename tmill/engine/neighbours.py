@@ -1,0 +1,84 @@
+"""Cell binning (two-pass counting sort) and the half Verlet list, as Taichi functions.
+
+The list holds, for each grain i, the partners j > i with |r_i − r_j| < R_i + R_j + skin at the
+time of the build (positions saved in ``x_ref``). It stays exact while no grain has moved more
+than skin/2 since then; the kernels check that after every prediction and rebuild when needed.
+Builds are serial and scan cells in a fixed order, so the list — and with it the order of force
+summation — is a deterministic function of ``x_ref``.
+"""
+
+from __future__ import annotations
+
+import taichi as ti
+
+from tmill.engine.spec import Spec
+from tmill.engine.state import FAULT_CAPACITY, State
+
+
+def make_neighbours(spec: Spec, st: State):
+    """Return ``(cell_of(x), rebuild(), displacement2(i))`` Taichi functions for ``spec``."""
+    n = spec.n
+    lo_x, lo_y = spec.grid_lo
+    inv_cell = 1.0 / spec.cell
+    ncx, ncy = spec.ncx, spec.ncy
+    skin = spec.skin
+    capacity = spec.nb_capacity
+    q, radius = st.q, st.radius
+
+    @ti.func
+    def cell_of(x):
+        # Clamping keeps grains that leave the grid in its border cells: still correct.
+        cx = ti.min(ti.max(ti.cast(ti.floor((x[0] - lo_x) * inv_cell), ti.i32), 0), ncx - 1)
+        cy = ti.min(ti.max(ti.cast(ti.floor((x[1] - lo_y) * inv_cell), ti.i32), 0), ncy - 1)
+        return cx, cy
+
+    @ti.func
+    def rebuild():
+        for c in range(ncx * ncy):
+            st.cell_count[c] = 0
+        for i in range(n):
+            x = ti.Vector([q[0, i][0], q[0, i][1]])
+            st.x_ref[i] = x
+            cx, cy = cell_of(x)
+            st.cell_count[cx * ncy + cy] += 1
+        running = 0
+        for c in range(ncx * ncy):
+            st.cell_start[c] = running
+            running += st.cell_count[c]
+            st.cell_count[c] = 0  # reused as the fill cursor of the second pass
+        st.cell_start[ncx * ncy] = running
+        for i in range(n):
+            cx, cy = cell_of(st.x_ref[i])
+            c = cx * ncy + cy
+            st.cell_grains[st.cell_start[c] + st.cell_count[c]] = i
+            st.cell_count[c] += 1
+        k = 0
+        for i in range(n):
+            st.nb_start[i] = k
+            xi = st.x_ref[i]
+            ri = radius[i]
+            cx, cy = cell_of(xi)
+            for gx in range(ti.max(cx - 1, 0), ti.min(cx + 2, ncx)):
+                for gy in range(ti.max(cy - 1, 0), ti.min(cy + 2, ncy)):
+                    c = gx * ncy + gy
+                    for s in range(st.cell_start[c], st.cell_start[c + 1]):
+                        j = st.cell_grains[s]
+                        if j > i:
+                            cut = ri + radius[j] + skin
+                            d = xi - st.x_ref[j]
+                            if d.dot(d) < cut * cut:
+                                if k < capacity:
+                                    st.nb_list[k] = j
+                                else:
+                                    st.fault[None] = FAULT_CAPACITY
+                                    st.fault_grain[None] = i
+                                k += 1
+        st.nb_start[n] = ti.min(k, capacity)
+        st.rebuilds[None] += 1
+
+    @ti.func
+    def displacement2(i):
+        d = ti.Vector([q[0, i][0], q[0, i][1]]) - st.x_ref[i]
+        return d.dot(d)
+
+    return cell_of, rebuild, displacement2

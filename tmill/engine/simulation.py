@@ -1,0 +1,278 @@
+"""Simulation: owns the state of one scene, its step counter and an ordered list of operations.
+
+The run loop (``run``), in a fixed order: advance the grains in fused kernel calls up to the next
+step at which something happens (a phase boundary, an operation's trigger, the target) → check
+the guards → fire, in list order, every operation whose trigger fires at the new step. The drum's
+angular velocity follows the scene's phases: 0 while settling, Ω afterwards.
+
+Units are cgs. Arrays returned are numpy copies; shapes are given per method.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+
+from tmill import runtime
+from tmill.errors import SimulationError
+from tmill.frame import Contacts, Frame
+from tmill.scene import Scene
+
+
+class Trigger(Protocol):
+    def fires(self, step: int) -> bool: ...
+    def next_after(self, step: int) -> int | None: ...
+
+
+@dataclass
+class Operation:
+    """``action(sim)`` is called after every step at which ``trigger`` fires."""
+
+    trigger: Trigger
+    action: Callable[[Simulation], None]
+    name: str = ""
+
+
+def scene_digest(scene: Scene) -> str:
+    """Hash of the resolved scene and its grains: a checkpoint only resumes the same run."""
+    h = hashlib.sha256(json.dumps(scene.data, sort_keys=True).encode())
+    for a in (scene.position, scene.radius, scene.velocity, scene.spin):
+        h.update(np.ascontiguousarray(a).tobytes())
+    return h.hexdigest()[:16]
+
+
+class Simulation:
+    """A running scene.
+
+    >>> sim = Simulation(load_scene("scenes/mill-omega10.toml"))
+    >>> sim.run(time=0.1)
+    >>> s = sim.state()  # dict of numpy arrays, see :meth:`state`
+    """
+
+    def __init__(
+        self,
+        scene: Scene,
+        arch: str = "cpu",
+        threads: int | None = None,
+        track_dissipation: bool = False,
+    ) -> None:
+        runtime.init(arch, threads)
+        from tmill.engine.kernels import Kernels
+        from tmill.engine.spec import make_spec
+        from tmill.engine.state import State
+
+        self.scene = scene
+        self.spec = make_spec(scene, track_dissipation=track_dissipation)
+        self._st = State(self.spec)
+        self._st.load_grains(scene.radius, scene.mass, scene.inertia)
+        self._k = Kernels(self.spec, self._st)
+        self.step = 0
+        self.operations: list[Operation] = []
+        self.steps_per_call = int(scene.data["engine"]["steps_per_call"])
+        q = np.zeros((self._st.order, scene.n, 3))
+        q[0, :, :2] = scene.position
+        q[1, :, :2] = scene.velocity * scene.dt
+        q[1, :, 2] = scene.spin * scene.dt
+        self._st.q.from_numpy(q)
+        self._k.rebuild()
+        self._k.initialise(self.drum_omega_at(0))
+        self._check_fault()
+
+    # -- schedule ----------------------------------------------------------------------------
+    @property
+    def time(self) -> float:
+        """Simulated time (s): ``step × dt`` exactly, never accumulated."""
+        return self.step * self.scene.dt
+
+    @property
+    def measure_start(self) -> int:
+        return self.scene.settle_steps + self.scene.spinup_steps
+
+    def drum_omega_at(self, step: int) -> float:
+        """Drum angular velocity (rad/s) while integrating from ``step`` to ``step + 1``."""
+        return 0.0 if step < self.scene.settle_steps else self.scene.drum_omega
+
+    @property
+    def drum_omega(self) -> float:
+        return self.drum_omega_at(self.step)
+
+    # -- the run loop ------------------------------------------------------------------------
+    def run(self, steps: int | None = None, time: float | None = None) -> None:
+        """Advance by ``steps`` steps or by simulated ``time`` seconds (rounded to whole steps)."""
+        if (steps is None) == (time is None):
+            raise ValueError("give exactly one of steps= or time=")
+        if steps is None:
+            steps = int(round(time / self.scene.dt))
+        if steps < 0:
+            raise ValueError("steps must be ≥ 0")
+        self.run_until(self.step + steps)
+
+    def run_until(self, target: int) -> None:
+        boundary = self.scene.settle_steps
+        while self.step < target:
+            stop = min(target, self.step + self.steps_per_call)
+            if self.step < boundary:
+                stop = min(stop, boundary)
+            for op in self.operations:
+                nxt = op.trigger.next_after(self.step)
+                if nxt is not None:
+                    stop = min(stop, nxt)
+            omega = self.drum_omega_at(self.step)
+            done = int(self._k.advance(stop - self.step, omega, self.step))
+            self.step += done
+            self._check_fault()
+            for op in self.operations:
+                if op.trigger.fires(self.step):
+                    op.action(self)
+
+    def _check_fault(self) -> None:
+        from tmill.engine.state import FAULT_NAMES, FAULT_OVERLAP
+
+        st = self._st
+        code = int(st.fault[None])
+        if code == 0:
+            return
+        step, grain = int(st.fault_step[None]), int(st.fault_grain[None])
+        dt = self.scene.dt
+        what = FAULT_NAMES.get(code, f"fault {code}")
+        if code == FAULT_OVERLAP:
+            what += f" ({st.fault_value[None]:.2f} of the radius > {self.spec.guard_overlap:g})"
+        raise SimulationError(
+            f"blow-up at step {step} (t = {step * dt:.6g} s), grain {grain}: {what}; "
+            f"reduce integrator.dt (try {dt / 2:.3g} s) or check the scene",
+            step=step, grain=grain, suggested_dt=dt / 2,
+        )
+
+    # -- observation -------------------------------------------------------------------------
+    def state(self) -> dict[str, np.ndarray]:
+        """Numpy copies: ``position`` (N,2) cm, ``velocity`` (N,2) cm/s, ``angle`` (N,) rad,
+        ``omega`` (N,) rad/s, ``radius`` (N,) cm, ``mass`` (N,) g, ``inertia`` (N,) g cm²,
+        ``pressure`` (N,) dyn (P_i = Σ F_N over all contacts at this state)."""
+        q = self._st.q.to_numpy()
+        self._measure()
+        inv_dt = 1.0 / self.scene.dt
+        return {
+            "position": q[0, :, :2].copy(),
+            "velocity": q[1, :, :2] * inv_dt,
+            "angle": q[0, :, 2].copy(),
+            "omega": q[1, :, 2] * inv_dt,
+            "radius": self.scene.radius.copy(),
+            "mass": self.scene.mass.copy(),
+            "inertia": self.scene.inertia.copy(),
+            "pressure": self._st.pressure.to_numpy(),
+        }
+
+    def _measure(self) -> None:
+        self._k.measure(self.drum_omega, self.step)
+        self._check_fault()
+
+    def contacts(self) -> Contacts:
+        """Contacts at the current state: grain pairs (i < j) and wall contacts (j < 0)."""
+        self._measure()
+        m = int(self._st.n_contacts[None])
+        st = self._st
+        return Contacts(
+            st.c_i.to_numpy()[:m], st.c_j.to_numpy()[:m],
+            st.c_fn.to_numpy()[:m], st.c_ft.to_numpy()[:m],
+        )
+
+    def frame(self) -> Frame:
+        """Everything recorded for a frame, at the current state."""
+        c = self.contacts()
+        s = self.state()  # measures again: cheap, and keeps the two views consistent
+        st = self._st
+        steps = int(st.torque_steps[None])
+        torque = float(st.torque_sum[None]) / steps if steps else 0.0
+        return Frame(
+            step=self.step, time=self.time, position=s["position"], radius=s["radius"],
+            pressure=s["pressure"], contacts=c, velocity=s["velocity"], angle=s["angle"],
+            omega=s["omega"], mass=s["mass"], inertia=s["inertia"],
+            drum_diameter=self.scene.drum_diameter, drum_omega=self.drum_omega,
+            wall_torque=torque,
+        )
+
+    def reset_torque_average(self) -> None:
+        self._st.torque_sum[None] = 0.0
+        self._st.torque_steps[None] = 0
+
+    @property
+    def wall_work(self) -> float:
+        """Work done by the drum on the grains since step 0 (erg)."""
+        return float(self._st.work[None])
+
+    @property
+    def dissipated(self) -> tuple[float, float]:
+        """Energy dissipated by the normal dashpot and by friction since step 0 (erg);
+        zero unless the simulation was created with ``track_dissipation=True``."""
+        return float(self._st.diss_n[None]), float(self._st.diss_t[None])
+
+    @property
+    def rebuilds(self) -> int:
+        return int(self._st.rebuilds[None])
+
+    def energies(self) -> dict[str, float]:
+        """Kinetic (translational, rotational), gravitational and elastic energy (erg)."""
+        s = self.state()
+        c = self.contacts()
+        m, inertia = s["mass"], s["inertia"]
+        kin_t = 0.5 * float(np.sum(m * np.sum(s["velocity"] ** 2, axis=1)))
+        kin_r = 0.5 * float(np.sum(inertia * s["omega"] ** 2))
+        pot = float(np.sum(m * self.scene.gravity * s["position"][:, 1]))
+        elastic = self._elastic(s, c)
+        return {"kinetic_translational": kin_t, "kinetic_rotational": kin_r,
+                "potential": pot, "elastic": elastic, "total": kin_t + kin_r + pot + elastic}
+
+    def _elastic(self, s: dict[str, np.ndarray], c: Contacts) -> float:
+        y = self.scene.contact["stiffness"]
+        pos, rad = s["position"], s["radius"]
+        grain = c.j >= 0
+        i, j = c.i[grain], c.j[grain]
+        xi = rad[i] + rad[j] - np.hypot(*(pos[i] - pos[j]).T)
+        total = float(np.sum(0.5 * y * xi**2))
+        wi, wj = c.i[~grain], c.j[~grain]
+        for code in np.unique(wj):
+            sel = wi[wj == code]
+            if code == -1:
+                xw = rad[sel] + np.hypot(*pos[sel].T) - 0.5 * self.scene.drum_diameter
+            else:
+                wall = self.scene.walls[-2 - int(code)]
+                xw = rad[sel] - (pos[sel] - np.array(wall.point)) @ np.array(wall.normal)
+            total += float(np.sum(0.5 * y * xw**2))
+        return total
+
+    # -- checkpoints -------------------------------------------------------------------------
+    def checkpoint(self) -> dict[str, Any]:
+        """Everything needed to continue bitwise identically (numpy arrays and numbers)."""
+        st = self._st
+        return {
+            "step": self.step,
+            "q": st.q.to_numpy(),
+            "x_ref": st.x_ref.to_numpy(),
+            "digest": scene_digest(self.scene),
+            **{f"acc_{k}": v for k, v in st.accumulators().items()},
+        }
+
+    def restore(self, ckpt: dict[str, Any]) -> None:
+        if str(ckpt["digest"]) != scene_digest(self.scene):
+            raise SimulationError("checkpoint belongs to another scene or seed", 0, -1, 0.0)
+        st = self._st
+        q = np.array(ckpt["q"], dtype=np.float64)
+        # The Verlet list is a deterministic function of the positions it was built from:
+        # rebuild it from x_ref so the force summation order matches the interrupted run.
+        q_build = q.copy()
+        q_build[0, :, :2] = ckpt["x_ref"]
+        st.q.from_numpy(q_build)
+        self._k.rebuild()
+        st.q.from_numpy(q)
+        st.set_accumulators({k: ckpt[f"acc_{k}"].item() if hasattr(ckpt[f"acc_{k}"], "item")
+                             else ckpt[f"acc_{k}"] for k in st.ACCUMULATORS})
+        self.step = int(ckpt["step"])
+
+    def close(self) -> None:
+        """Free the Taichi fields (the object is unusable afterwards)."""
+        self._st.destroy()

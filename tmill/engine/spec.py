@@ -1,0 +1,121 @@
+"""Compile-time description of a scene's physics.
+
+A :class:`Spec` freezes everything the kernels need into plain Python values; the kernels read
+them with ``ti.static`` so only the physics a scene uses is compiled (no drum code without a drum,
+no tangential force when μ = 0 or γ_T = 0, no gravity term when g = 0).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from tmill.scene import Scene
+
+#: Gear 5th-order corrector coefficients c₁…c₅ (c₀ comes from the scene), Nordsieck form.
+GEAR_C = (251.0 / 360.0, 1.0, 11.0 / 18.0, 1.0 / 6.0, 1.0 / 60.0)
+
+
+@dataclass(frozen=True)
+class Spec:
+    """Frozen physics and sizes of one simulation (cgs)."""
+
+    n: int
+    scheme: str  # "gear5" | "verlet"
+    dt: float
+    gear_c: tuple[float, ...]  # (c0, c1, ..., c5)
+    stiffness: float
+    gamma_n: float
+    gamma_t: float
+    mu: float
+    clamp_normal: bool
+    tangential: bool  # False when μ = 0 or γ_T = 0: no tangential force, no torque compiled
+    gravity: float  # 0.0: not compiled
+    drum_radius: float  # 0.0: no drum
+    walls: tuple[tuple[float, float, float, float], ...]  # (px, py, nx, ny)
+    skin: float
+    grid_lo: tuple[float, float]
+    cell: float
+    ncx: int
+    ncy: int
+    nb_capacity: int
+    guard_overlap: float
+    track_dissipation: bool
+
+    @property
+    def has_drum(self) -> bool:
+        return self.drum_radius > 0.0
+
+    @property
+    def n_cells(self) -> int:
+        return self.ncx * self.ncy
+
+    @property
+    def contact_capacity(self) -> int:
+        return self.nb_capacity + self.n * ((1 if self.has_drum else 0) + len(self.walls))
+
+
+def neighbour_capacity(radius: np.ndarray, skin: float, guard: float) -> int:
+    """Upper bound on the half Verlet list length.
+
+    Partners of grain i have centres within ρ_i = R_i + R_max + skin. Each partner contains a
+    disc of radius (1 − guard/2)·R_min around its centre that no other partner's core overlaps
+    while overlaps stay below the guard, so a packing bound (density ≤ π/√12) on a disc of radius
+    ρ_i + core caps the count. Summed over grains this also bounds the half list.
+    """
+    rmin, rmax = float(radius.min()), float(radius.max())
+    core = max(1e-6, (1.0 - 0.5 * guard)) * rmin
+    rho = radius + rmax + skin
+    per = np.floor(math.pi / math.sqrt(12.0) * ((rho + core) / core) ** 2) + 1
+    return int(min(per.sum(), len(radius) * (len(radius) - 1) // 2) + 16)
+
+
+def make_spec(scene: Scene, track_dissipation: bool = False) -> Spec:
+    c = scene.contact
+    integ = scene.integrator
+    skin = scene.skin
+    rmax = float(scene.radius.max())
+    cell = 2.0 * rmax + skin
+    if scene.has_drum:
+        r = 0.5 * float(scene.drum_diameter)
+        lo = (-r, -r)
+        span = (2 * r, 2 * r)
+    else:
+        # Without a drum the grid covers the initial grains with a margin; grains that leave it
+        # are clamped into the border cells, which stays correct (clamping only merges cells).
+        pmin = scene.position.min(axis=0) - 4 * cell
+        pmax = scene.position.max(axis=0) + 4 * cell
+        lo = (float(pmin[0]), float(pmin[1]))
+        span = (float(pmax[0] - pmin[0]), float(pmax[1] - pmin[1]))
+    ncx = max(1, int(span[0] / cell) + 1)
+    ncy = max(1, int(span[1] / cell) + 1)
+    # Keep memory bounded for sparse, far-flung explicit scenes: coarser cells are still correct.
+    while ncx * ncy > 4 * scene.n + 4096:
+        cell *= 1.5
+        ncx, ncy = max(1, int(span[0] / cell) + 1), max(1, int(span[1] / cell) + 1)
+    guard = float(scene.data["engine"]["guard_overlap"])
+    return Spec(
+        n=scene.n,
+        scheme=integ["scheme"],
+        dt=scene.dt,
+        gear_c=(float(integ["gear_c0"]), *GEAR_C),
+        stiffness=float(c["stiffness"]),
+        gamma_n=float(c["gamma_n"]),
+        gamma_t=float(c["gamma_t"]),
+        mu=float(c["mu"]),
+        clamp_normal=bool(c["clamp_normal"]),
+        tangential=scene.uses_rotation,
+        gravity=scene.gravity,
+        drum_radius=0.5 * float(scene.drum_diameter) if scene.has_drum else 0.0,
+        walls=tuple((w.point[0], w.point[1], w.normal[0], w.normal[1]) for w in scene.walls),
+        skin=skin,
+        grid_lo=lo,
+        cell=cell,
+        ncx=ncx,
+        ncy=ncy,
+        nb_capacity=neighbour_capacity(scene.radius, skin, guard),
+        guard_overlap=guard,
+        track_dissipation=track_dissipation,
+    )

@@ -1,0 +1,95 @@
+"""Taichi fields of one simulation, allocated together in one SNode tree (freed by ``destroy``).
+
+Grain kinematics are kept in scaled Nordsieck form for x, y and the angle φ:
+``q[k, i] = (Δt^k / k!) d^k(x, y, φ)/dt^k``, k = 0..5 (Gear) or k = 0..2 (velocity Verlet, where
+q₁ holds the half-step velocity between kicks). Units: cm and rad for k = 0; cm and rad for the
+scaled derivatives as well (they carry the Δt^k factor).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import taichi as ti
+
+from tmill.engine.spec import Spec
+
+#: Fault codes reported by the kernels (see guards in kernels.py).
+FAULT_NONE, FAULT_OVERLAP, FAULT_NAN, FAULT_CAPACITY, FAULT_LIST = 0, 1, 2, 3, 4
+FAULT_NAMES = {
+    FAULT_OVERLAP: "overlap beyond the guard",
+    FAULT_NAN: "non-finite position or velocity",
+    FAULT_CAPACITY: "neighbour list overflow",
+    FAULT_LIST: "stale neighbour list at a frame",
+}
+
+
+class State:
+    """All fields of a simulation. Shapes: N grains, C cells, L list capacity, M contact capacity."""
+
+    def __init__(self, spec: Spec) -> None:
+        n = spec.n
+        order = 6 if spec.scheme == "gear5" else 3
+        fb = ti.FieldsBuilder()
+        f64, i32 = ti.f64, ti.i32
+
+        def place(field, shape):
+            fb.dense(ti.ij if isinstance(shape, tuple) else ti.i, shape).place(field)
+            return field
+
+        self.order = order
+        self.q = place(ti.Vector.field(3, f64), (order, n))
+        self.radius = place(ti.field(f64), n)
+        self.inv_mass = place(ti.field(f64), n)
+        self.inv_inertia = place(ti.field(f64), n)
+        self.mass = place(ti.field(f64), n)
+        self.force = place(ti.Vector.field(3, f64), n)  # (F_x, F_y, torque) dyn, dyn cm
+        self.pressure = place(ti.field(f64), n)
+        self.x_ref = place(ti.Vector.field(2, f64), n)  # positions at the last list build
+        self.cell_count = place(ti.field(i32), spec.n_cells)
+        self.cell_start = place(ti.field(i32), spec.n_cells + 1)
+        self.cell_grains = place(ti.field(i32), n)
+        self.nb_start = place(ti.field(i32), n + 1)
+        self.nb_list = place(ti.field(i32), spec.nb_capacity)
+        m = spec.contact_capacity
+        self.c_i = place(ti.field(i32), m)
+        self.c_j = place(ti.field(i32), m)
+        self.c_fn = place(ti.field(f64), m)
+        self.c_ft = place(ti.field(f64), m)
+        # Scalars: counters, accumulators and the fault record.
+        self.n_contacts = ti.field(i32)
+        self.rebuilds = ti.field(i32)
+        self.fault = ti.field(i32)
+        self.fault_step = ti.field(ti.i64)
+        self.fault_grain = ti.field(i32)
+        self.fault_value = ti.field(f64)
+        self.torque_sum = ti.field(f64)  # Σ over steps of the drum torque (dyn cm)
+        self.torque_steps = ti.field(ti.i64)
+        self.work = ti.field(f64)  # erg, work of the drum on the grains
+        self.diss_n = ti.field(f64)  # erg, dissipated by the normal dashpot
+        self.diss_t = ti.field(f64)  # erg, dissipated by tangential friction
+        for s in (self.n_contacts, self.rebuilds, self.fault, self.fault_step, self.fault_grain,
+                  self.fault_value, self.torque_sum, self.torque_steps, self.work, self.diss_n,
+                  self.diss_t):
+            fb.place(s)
+        self._tree = fb.finalize()
+
+    # Scalars carried across checkpoints; everything else is either derived or per-step scratch.
+    ACCUMULATORS = ("torque_sum", "torque_steps", "work", "diss_n", "diss_t", "rebuilds")
+
+    def accumulators(self) -> dict[str, float]:
+        return {k: getattr(self, k)[None] for k in self.ACCUMULATORS}
+
+    def set_accumulators(self, values: dict[str, float]) -> None:
+        for k in self.ACCUMULATORS:
+            getattr(self, k)[None] = values[k]
+
+    def load_grains(self, radius: np.ndarray, mass: np.ndarray, inertia: np.ndarray) -> None:
+        self.radius.from_numpy(radius.astype(np.float64))
+        self.mass.from_numpy(mass.astype(np.float64))
+        self.inv_mass.from_numpy(1.0 / mass)
+        self.inv_inertia.from_numpy(1.0 / inertia)
+
+    def destroy(self) -> None:
+        if self._tree is not None:
+            self._tree.destroy()
+            self._tree = None
