@@ -21,7 +21,9 @@ Typical use (this is also what ``tmill run SCENE --render FILE.mp4`` does)::
 from __future__ import annotations
 
 import sys
+from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Protocol
 
 import numpy as np
@@ -40,6 +42,7 @@ __all__ = [
     "RenderError",
     "Renderer",
     "View",
+    "live_renderer",
     "make_caption",
     "render_frame",
 ]
@@ -352,3 +355,35 @@ def render_frame(
     """Render ``frame`` with the standard caption and (if ``chains``) its force-chain bonds."""
     bonds = chain_bonds(frame) if chains else None
     return renderer.render(frame, bonds=bonds, caption=make_caption(frame, scene_name))
+
+
+def live_renderer(
+    mp4: Path | None,
+    scene_name: str,
+    overwrite: bool = False,
+    size: int = 800,
+    fps: float = 30,
+    backend: str = "auto",
+    png_dir: Path | None = None,
+    chains: bool = True,
+) -> tuple[FrameSink, Callable[[Frame], None]]:
+    """The sink and per-frame callback behind ``tmill run SCENE --render FILE.mp4``.
+
+    Output paths are checked now (so a bad ``--render`` fails before the run starts); the
+    :class:`Renderer` is created at the first frame, after the engine has initialised Taichi with
+    its own arch and thread count (creating it earlier would initialise Taichi with defaults).
+    The caller closes the sink (also on Ctrl-C: the video of the frames so far stays playable).
+    """
+    check_size(size)
+    if backend not in BACKENDS:
+        raise RenderError(f"--backend {backend!r}: choose one of {', '.join(BACKENDS)}")
+    sink = FrameSink(mp4, png_dir, fps=fps, overwrite=overwrite)
+    state: dict[str, Renderer] = {}
+
+    def on_frame(frame: Frame) -> None:
+        renderer = state.get("r")
+        if renderer is None:
+            renderer = state["r"] = Renderer(size, backend)
+        sink.add(render_frame(renderer, frame, scene_name, chains=chains))
+
+    return sink, on_frame

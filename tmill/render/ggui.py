@@ -12,7 +12,9 @@ widths fractions of the canvas height. GGUI does not antialias, so edges are har
 
 from __future__ import annotations
 
+import atexit
 import contextlib
+import os
 from collections.abc import Iterator
 from typing import Any
 
@@ -64,7 +66,26 @@ def quiet_taichi() -> Iterator[None]:
 _WINDOWS: dict[int, tuple[Any, Any]] = {}
 
 
+_IMGUI_INI = "imgui.ini"
+_cleanup_registered = False
+_ini_existed = True
+
+
+def _cleanup() -> None:
+    """At exit: destroy the windows, then delete the ``imgui.ini`` that Dear ImGui (inside GGUI)
+    writes into the working directory when a window is destroyed, unless it was there before —
+    a render must not leave stray files in the user's (or the repository's) directory."""
+    for _, window in list(_WINDOWS.values()):
+        with contextlib.suppress(Exception):
+            window.destroy()
+    _WINDOWS.clear()
+    if not _ini_existed:
+        with contextlib.suppress(OSError):
+            os.remove(_IMGUI_INI)
+
+
 def _window(size: int) -> Any:
+    global _cleanup_registered, _ini_existed
     import taichi as ti
     from taichi.lang import impl
 
@@ -72,6 +93,11 @@ def _window(size: int) -> Any:
     cached = _WINDOWS.get(size)
     if cached is not None and cached[0] is prog:
         return cached[1]
+    if not _cleanup_registered:
+        _ini_existed = os.path.exists(_IMGUI_INI)
+        # Registered after Taichi's own atexit hooks, so it runs before them (LIFO).
+        atexit.register(_cleanup)
+        _cleanup_registered = True
     # show_window=False: no display needed; vsync would block on a swap chain nobody presents.
     window = ti.ui.Window(f"tmill {size}", (size, size), vsync=False, show_window=False)
     _WINDOWS[size] = (prog, window)
