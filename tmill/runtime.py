@@ -28,7 +28,6 @@ def init(arch: str = "cpu", threads: int | None = None, debug: bool = False) -> 
             raise TmillError(f"Taichi is already initialised with {_state['config']}; start a new "
                              "process to use another arch or thread count")
         return
-    os.environ.setdefault("TI_LOG_LEVEL", "warn")
     import taichi as ti
 
     kwargs: dict[str, object] = dict(

@@ -167,6 +167,18 @@ class Simulation:
             "pressure": self._st.pressure.to_numpy(),
         }
 
+    def kinematics(self) -> tuple[np.ndarray, np.ndarray]:
+        """(x, y, φ) and (v_x, v_y, ω), each (N, 3), without evaluating forces (cheap)."""
+        q = self._st.q.to_numpy()
+        return q[0].copy(), q[1] / self.scene.dt
+
+    def neighbour_pairs(self) -> np.ndarray:
+        """(L, 2) pairs (i < j) currently in the Verlet list, for tests against brute force."""
+        start = self._st.nb_start.to_numpy()
+        nb = self._st.nb_list.to_numpy()[: start[-1]]
+        i = np.repeat(np.arange(self.scene.n), np.diff(start))
+        return np.stack([i, nb], axis=1)
+
     def _measure(self) -> None:
         self._k.measure(self.drum_omega, self.step)
         self._check_fault()
