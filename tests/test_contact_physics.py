@@ -1,0 +1,89 @@
+"""The contact law against exact results (notes §2–§4).
+
+Tolerances: each is the acceptance bound of the engine issue; the observed errors at these step
+sizes are 10–1000× smaller (see docs/accuracy.md), so the tests fail on a real regression, not on
+round-off.
+"""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from tmill.validation import cases, exact
+
+
+@pytest.mark.parametrize("clamp", [False, True])
+@pytest.mark.parametrize("radii, v0", [((0.05, 0.05), 10.0), ((0.05, 0.11), 3.0)])
+def test_head_on_collision(clamp, radii, v0):
+    r = cases.head_on(radii=radii, v0=v0, steps_per_contact=50, clamp=clamp)
+    e = r.exact
+    # Unclamped (the paper's law): 1e-4 as required. Clamped: the force's slope jumps where it
+    # reaches zero, which costs Gear its order at the end of contact; 3e-4 at t_c/50.
+    assert r.restitution == pytest.approx(e.restitution(clamp), rel=3e-4 if clamp else 1e-4)
+    assert r.contact_time == pytest.approx(e.contact_time(clamp), rel=1e-2)
+    assert r.max_overlap == pytest.approx(e.max_overlap, rel=5e-3)
+    assert r.momentum_error < 1e-12  # pair forces are equal and opposite: round-off only
+
+
+def test_head_on_restitution_does_not_depend_on_speed():
+    slow = cases.head_on(v0=0.1, steps_per_contact=50)
+    fast = cases.head_on(v0=50.0, steps_per_contact=50)
+    assert slow.restitution == pytest.approx(fast.restitution, rel=1e-6)
+
+
+def test_verlet_head_on():
+    r = cases.head_on(scheme="verlet", steps_per_contact=200)
+    assert r.restitution == pytest.approx(r.exact.restitution(), rel=2e-3)
+    assert r.momentum_error < 1e-12
+
+
+def test_disc_on_a_wall_sliding_spin_change():
+    """Sliding throughout (g_t/g_n = 20 ≫ μ γ_N/γ_T): Δω = 2μ(1+e_n)g_n/R, clamped F_N."""
+    g_n, g_t, radius = 0.01, 0.2, 0.08
+    o = cases.oblique(g_n, g_t, wall=True, radius=radius)
+    want = exact.sliding_spin_change_wall(0.5, o.restitution_n, g_n, radius)
+    assert abs(o.spin_change) == pytest.approx(want, rel=1e-2)
+    # Friction reduces the slip, and the spin it gives turns the disc the way it slides.
+    assert 0 < o.restitution_t < 1
+    assert o.restitution_t == pytest.approx(
+        exact.sliding_tangential_restitution(0.5, o.restitution_n, g_n, g_t), rel=1e-2)
+
+
+def test_disc_disc_oblique_sliding_limit():
+    g_n, g_t, radius = 0.01, 0.2, 0.08
+    o = cases.oblique(g_n, g_t, wall=False, radius=radius)
+    # Each disc: |Δω| = μ(1+e_n) g_n m_eff R / I = μ (1+e_n) g_n / R for two equal discs.
+    want = 0.5 * (1 + o.restitution_n) * g_n / radius
+    assert abs(o.spin_change) == pytest.approx(want, rel=1e-2)
+    assert o.restitution_t == pytest.approx(
+        exact.sliding_tangential_restitution(0.5, o.restitution_n, g_n, g_t), rel=1e-2)
+
+
+def test_oblique_sticking_limit():
+    """Small g_t/g_n: never sliding, ε_t = exp(−3 γ_T t_c) (at a small impact speed, notes §3)."""
+    o = cases.oblique(0.01, 0.0001, wall=False, radius=0.08, clamp=False)
+    from tmill.scene import masses
+    import numpy as np
+
+    m, _ = masses(np.array([0.08]), 2.5, "disc")
+    tc = exact.HeadOn(8e6, 800.0, 0.5 * float(m[0]), 0.01).contact_time()
+    assert o.restitution_t == pytest.approx(exact.sticking_tangential_restitution(3000.0, tc),
+                                            rel=1e-2)
+
+
+def test_disc_on_incline_rolls():
+    theta = 20.0  # tan θ = 0.36 < 3μ = 1.5
+    r = cases.incline(theta, mu=0.5)
+    t = math.radians(theta)
+    assert r.acceleration == pytest.approx(exact.incline_rolling_acceleration(981.0, t), rel=5e-3)
+    assert r.slip_speed == pytest.approx(exact.incline_creep_speed(981.0, t, 3000.0), rel=5e-3)
+
+
+def test_disc_on_incline_slides():
+    theta = 30.0  # tan θ = 0.58 > 3μ = 0.3
+    r = cases.incline(theta, mu=0.1, radius=0.1)
+    a, alpha = exact.incline_sliding(981.0, math.radians(theta), 0.1, 0.1)
+    assert r.acceleration == pytest.approx(a, rel=5e-3)
+    assert r.spin_acceleration == pytest.approx(alpha, rel=5e-3)
