@@ -147,5 +147,5 @@ def test_shared_colour_scales_and_axis_units(tmp_path):
     assert clims == {(0.0, pmax), (0.0, dmax)}
     for fig in [*figs, figure2(stats)]:
         for ax in fig.axes:
-            if ax.get_images() or ax.lines or ax.collections:
+            if ax.get_label() != "<colorbar>":
                 assert "(" in ax.get_xlabel() and "(" in ax.get_ylabel(), ax.get_xlabel()

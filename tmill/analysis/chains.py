@@ -320,14 +320,14 @@ class ForceChains:
 
     def plot(self, ax: Any = None, vmax: float | None = None, cmap: str = "viridis") -> Any:
         """Draw grains coloured by pressure (dyn) and chain bonds as black lines; returns ``ax``."""
-        import matplotlib.pyplot as plt
         from matplotlib.collections import EllipseCollection, LineCollection
+        from matplotlib.figure import Figure
 
         pos = self._get("position")
         rad = self._get("radius")
         p = self._get("pressure")
-        if ax is None:
-            _, ax = plt.subplots(figsize=(5, 5))
+        if ax is None:  # a pyplot-free Figure: no global state, renders with Agg on savefig
+            ax = Figure(figsize=(5.5, 5)).add_subplot()
         vmax = float(vmax) if vmax is not None else max(3.0 * self.threshold, 1.0)
         d = 2.0 * rad
         circles = EllipseCollection(

@@ -214,6 +214,16 @@ class PressureMaps:
         return self._mean("chain")
 
     @property
+    def samples_nonchain(self) -> np.ndarray:
+        """(bins, bins) int: non-chain grain-frames seen in each cell."""
+        return self._count["nonchain"].copy()
+
+    @property
+    def samples_chain(self) -> np.ndarray:
+        """(bins, bins) int: chain grain-frames seen in each cell."""
+        return self._count["chain"].copy()
+
+    @property
     def occupancy_nonchain(self) -> np.ndarray:
         """Non-chain grains per frame in each cell."""
         return self._count["nonchain"] / max(self.n_frames, 1)

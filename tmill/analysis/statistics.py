@@ -685,3 +685,76 @@ def _cell(v: Any) -> str:
         return str(int(v))
     f = float(v)
     return "" if math.isnan(f) else repr(f)
+
+
+def write_json(path: str | os.PathLike, summary: dict[str, Any], overwrite: bool = False) -> Path:
+    """Write ``summary`` as strict JSON (NaN already mapped to null) to ``path``."""
+    import json
+
+    p = Path(path)
+    if p.exists() and not overwrite:
+        raise OutputError(f"{p}: already exists; pass --overwrite to replace it")
+    try:
+        p.write_text(json.dumps(_json_ready(summary), indent=2, allow_nan=False) + "\n")
+    except OSError as exc:
+        raise OutputError(f"{p}: cannot write ({exc.strerror}); check the directory") from None
+    return p
+
+
+def _fmt(v: Any, spec: str = ".4g", unit: str = "") -> str:
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return "n/a"
+    return f"{v:{spec}}" + (f" {unit}" if unit else "")
+
+
+def format_summary(s: dict[str, Any]) -> str:
+    """A readable multi-line text of a :meth:`RunStatistics.summary` dict."""
+    d = s["chain_length_decay"]
+    t = s["max_pressure_vs_length"]
+    r = s["pressure_ratio"]
+    sm = s["stress_maximum"]
+    tb = s["torque_balance"]
+    rule = s["chain_rule"]
+    frac = ", ".join(
+        f"> {k} dyn: {_fmt(v, '.3f')}" for k, v in s["pressure_fraction_above"].items()
+    )
+    rel = tb["relative_difference"]
+    rel = 100.0 * rel if rel is not None else None
+    lines = [
+        f"{s['file']}  ({s['scene_name'] or 'unnamed scene'})",
+        f"  frames            {s['frames']} of {s['frames_in_file']}"
+        f"{' (truncated run)' if s['truncated'] else ''}, t = {_fmt(s['time_start'], '.3f')}"
+        f" .. {_fmt(s['time_end'], '.3f')} s; {s['grains']} grains, drum Ω = "
+        f"{_fmt(s['drum_omega'], '.3g', 'rad/s')}",
+        f"  chain rule        P > {rule['threshold']:g} dyn, {rule['criterion']}, alignment "
+        f"{rule['alignment']:g}",
+        f"  pressure          mean {_fmt(s['pressure_mean'], '.4g', 'dyn')}; fraction {frac}",
+        f"  chains            {_fmt(s['chains_per_frame'], '.2f')} per frame, "
+        f"{_fmt(100 * s['chain_grain_fraction'], '.1f')} % of grains, mean length "
+        f"{_fmt(s['chain_length_mean'], '.2f')}, longest {s['chain_length_max']}",
+        f"  length decay      L0 = {_fmt(d['L0'], '.3g')} ± {_fmt(d['L0_err'], '.2g')} "
+        f"(jackknife ± {_fmt(d['L0_err_jackknife'], '.2g')}) grains over L = {d['L_min']}.."
+        f"{d['L_max']}, R² = {_fmt(d['r2'], '.3f')}",
+        f"  max P vs L        slope {_fmt(t['slope'], '.3g')} ± {_fmt(t['slope_err'], '.2g')} "
+        f"dyn/grain, Spearman {_fmt(t['spearman'], '.2f')}, ratio L_max/L=2 "
+        f"{_fmt(t['growth_ratio'], '.2f')} (L = {t['L_min']}..{t['L_max']})",
+        f"  P_i/P_av (chains) median {_fmt(r['median'], '.3g')}, 99th pct {_fmt(r['p99'], '.3g')},"
+        f" max {_fmt(r['max'], '.3g')} (n = {r['n']})",
+        f"  stress maximum    {_fmt(sm['angle_deg'], '.0f')}° from the bottom, "
+        f"{_fmt(sm['distance_from_wall'], '.2f', 'cm')} from the wall (map of P > "
+        f"{sm['threshold']:g} dyn); events: mean angle {_fmt(sm['events_mean_angle_deg'], '.0f')}"
+        f"°, median wall distance {_fmt(sm['events_median_wall_distance'], '.2f', 'cm')}",
+        f"  centre of mass    ({_fmt(s['com_x_mean'], '.3f')}, {_fmt(s['com_y_mean'], '.3f')}) cm,"
+        f" angle {_fmt(s['com_angle_deg'], '.1f')}°",
+        f"  kinetic energy    {_fmt(s['kinetic_energy_mean'], '.4g', 'erg')} (mean; from "
+        f"{s['kinetic_energy_source']})",
+        f"  wall torque       {_fmt(tb['wall_torque_mean'], '.4g')} ± "
+        f"{_fmt(tb['wall_torque_sem'], '.2g', 'dyn cm')}; M g <x_cm> = "
+        f"{_fmt(tb['gravity_torque_mean'], '.4g', 'dyn cm')} (difference "
+        f"{_fmt(rel, '+.1f')} %)",
+        f"  power draw        Ω<τ> = {_fmt(s['power_draw'], '.4g', 'erg/s')} "
+        f"({_fmt(s['power_draw_W'], '.3g', 'W')}); from wall work "
+        f"{_fmt(s['power_from_wall_work'], '.4g', 'erg/s')}",
+    ]
+    lines += [f"  note              {n}" for n in s.get("notes", [])]
+    return "\n".join(lines)

@@ -1,0 +1,73 @@
+"""``tmill figures RUN.h5 [RUN.h5 ...] --out DIR``: the paper's figures 1–6 as PNG and PDF.
+
+With three runs (the paper's regimes) figs. 1–3 show them side by side and figs. 4, 5, 6 are the
+maps of the first, second and third run, on shared colour scales.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from tmill.commands.analyze import add_chain_options
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "figures", help="draw the paper's figures (chain statistics, maps) from run files",
+        description="Draw figs. 1-6 of Buchholtz & Poeschel 1997 from one or more run files "
+        "(regimes side by side, shared colour scales), as PNG and PDF.",
+    )
+    p.add_argument("runs", metavar="RUN.h5", nargs="+", help="run files written by 'tmill run'")
+    p.add_argument("--out", required=True, metavar="DIR", help="directory for the figures")
+    p.add_argument("--formats", default="png,pdf",
+                   help="comma-separated file formats (default png,pdf)")
+    p.add_argument("--no-snapshots", action="store_true",
+                   help="skip fig. 1 (matplotlib snapshots of each run's last frame)")
+    p.add_argument("--overwrite", action="store_true", help="replace existing figures")
+    add_chain_options(p)
+    p.set_defaults(func=main)
+
+
+def main(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from tmill.analysis.figures import draw_figures, planned_outputs
+    from tmill.analysis.statistics import RunStatistics, open_run
+    from tmill.errors import OutputError, TmillError
+
+    formats = tuple(f.strip().lower() for f in args.formats.split(",") if f.strip())
+    bad = [f for f in formats if f not in ("png", "pdf", "svg")]
+    if bad or not formats:
+        raise TmillError(f"--formats {args.formats!r}: choose from png, pdf, svg (e.g. png,pdf)")
+    out = Path(args.out)
+    snapshots = not args.no_snapshots
+    if not args.overwrite:  # refuse before the analysis, not after it
+        for name in planned_outputs(len(args.runs), snapshots, formats):
+            if (out / name).exists():
+                raise OutputError(f"{out / name}: already exists; pass --overwrite to replace it")
+    stats_list, frames = [], []
+    for path in args.runs:
+        rf = open_run(path)
+        try:
+            st = RunStatistics(threshold=args.threshold, alignment=args.alignment,
+                               criterion=args.criterion, start=args.start, stride=args.stride)
+            st.compute(rf)
+            if snapshots:
+                frames.append(rf.frame(int(st.frame_index[-1])))
+        finally:
+            rf.close()
+        if st.truncated:
+            print(f"tmill figures: note: {path} is truncated (the run did not finish); using "
+                  f"its {st.frames_in_file} committed frames", file=sys.stderr)
+        stats_list.append(st)
+    written = draw_figures(stats_list, out, frames=frames if snapshots else None,
+                           overwrite=args.overwrite, formats=formats)
+    print(f"wrote {len(written)} files to {out}: "
+          + ", ".join(sorted({p.stem for p in written}, key=_fig_order)))
+    return 0
+
+
+def _fig_order(stem: str) -> tuple[int, str]:
+    digits = stem[3:] if stem.startswith("fig") else ""
+    return (int(digits), stem) if digits.isdigit() else (1000, stem)
