@@ -70,9 +70,15 @@ def test_edge_placed_grains_list_equals_brute_force(seed):
 def test_grains_far_outside_the_grid_are_still_found():
     """Without a drum the grid covers the initial grains; grains that fly off are clamped into
     its border cells, which must not lose any pair."""
-    pos = [[0.0, 0.0], [0.5, 0.0], [40.0, 40.0], [40.21, 40.0], [-40.0, 5.0], [-40.0, 5.22]]
-    sc = load_scene({"grains": {"positions": pos, "radii": [0.1] * 6},
+    pos = [[0.0, 0.0], [0.5, 0.0], [0.0, 1.0], [0.21, 1.0], [1.0, 0.0], [1.0, 0.22]]
+    vel = [[0.0, 0.0], [0.0, 0.0], [2000.0, 0.0], [2000.0, 0.0], [1500.0, 900.0],
+           [1500.0, 900.0]]
+    sc = load_scene({"grains": {"positions": pos, "radii": [0.1] * 6, "velocities": vel},
                      "gravity": {"g": 0.0}, "engine": {"skin": 0.04}})
     sim = Simulation(sc)
+    sim.run(steps=10000)  # 0.05 s: the moving pairs are now ~100 cm outside the grid
+    x, _ = sim.kinematics()
+    assert abs(x[2, 0]) > 50 and abs(x[4, 0]) > 50
     check(sim)
+    assert {(2, 3), (4, 5)} <= set(map(tuple, sim.neighbour_pairs().tolist()))
     sim.close()

@@ -8,8 +8,11 @@ checkpoint and exits 130; ``resume=True`` continues from it bitwise identically.
 
 from __future__ import annotations
 
+import contextlib
 import fcntl
 import os
+import signal
+import threading
 import sys
 import time as _time
 from collections.abc import Callable
@@ -247,7 +250,8 @@ def _execute_locked(scene, out, overwrite, resume, progress, arch, threads, on_f
     t0 = _time.perf_counter()
     steps0 = sim.step
     try:
-        sim.run_until(total)
+        with _stop_on_signals(sim):
+            sim.run_until(total)
     except KeyboardInterrupt:
         bar.done()
         _save_checkpoint(ckpt_path, sim, writer.frames)
@@ -267,6 +271,25 @@ def _execute_locked(scene, out, overwrite, resume, progress, arch, threads, on_f
     n = scene.n
     sim.close()
     return RunReport(path=out, steps=total - steps0, frames=frames, wall_seconds=wall, n=n)
+
+
+@contextlib.contextmanager
+def _stop_on_signals(sim):
+    """SIGINT/SIGTERM ask the run loop to stop at the next kernel-call boundary (main thread
+    only; elsewhere, e.g. in a Dask worker, the default handlers stay)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, frame):
+        sim.stop_requested = True
+
+    old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
 
 
 def _kinetic(frame: Frame) -> float:

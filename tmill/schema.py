@@ -151,7 +151,9 @@ def validate_section(
     out: dict[str, Any] = {}
     for key in keys:
         kpath = f"{path}.{key.name}"
-        if key.name in raw:
+        if key.name in raw and raw[key.name] is None and key.default is None:
+            out[key.name] = None  # a resolved scene (as stored in a run file) spells "absent"
+        elif key.name in raw:
             try:
                 out[key.name] = coerce(key, kpath, raw[key.name])
             except SceneError as err:

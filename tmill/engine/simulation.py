@@ -73,6 +73,7 @@ class Simulation:
         self._k = Kernels(self.spec, self._st)
         self.step = 0
         self.operations: list[Operation] = []
+        self.stop_requested = False  # set from a signal handler; honoured between kernel calls
         self.steps_per_call = int(scene.data["engine"]["steps_per_call"])
         q = np.zeros((self._st.order, scene.n, 3))
         q[0, :, :2] = scene.position
@@ -129,6 +130,11 @@ class Simulation:
             for op in self.operations:
                 if op.trigger.fires(self.step):
                     op.action(self)
+            if self.stop_requested:
+                # Raised here, never inside a kernel call or halfway through the operations, so
+                # the step counter, the state and the written frames always agree.
+                self.stop_requested = False
+                raise KeyboardInterrupt
 
     def _check_fault(self) -> None:
         from tmill.engine.state import FAULT_NAMES, FAULT_OVERLAP

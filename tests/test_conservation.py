@@ -1,0 +1,62 @@
+"""Conservation laws: momentum to round-off, energy of a conservative system."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from tmill.engine.simulation import Simulation
+from tmill.scene import load_scene
+
+BOX = [{"point": [-1, 0], "normal": [1, 0]}, {"point": [1, 0], "normal": [-1, 0]},
+       {"point": [0, -1], "normal": [0, 1]}, {"point": [0, 1], "normal": [0, -1]}]
+
+
+def gas(n: int, contact: dict, walls=None, scheme="gear5", c0=0.15, steps_per_contact=50.0):
+    seed = load_scene({"grains": {"count": n, "radius": [0.05, 0.1], "seed": 5,
+                                  "region": [-1, -1, 1, 1]}})
+    vel = np.random.default_rng(5).normal(0.0, 10.0, (n, 2))
+    meff = 0.5 * seed.mass.min()
+    dt = math.pi * math.sqrt(meff / 8e6) / steps_per_contact  # t_c of the smallest pair / 50
+    data = {"grains": {"positions": seed.position.tolist(), "radii": seed.radius.tolist(),
+                       "velocities": vel.tolist()},
+            "contact": contact, "gravity": {"g": 0.0},
+            "integrator": {"dt": dt, "scheme": scheme, "gear_c0": c0},
+            "run": {"frame_interval": dt}, "engine": {"steps_per_call": 5000}}
+    if walls:
+        data["walls"] = walls
+    return load_scene(data)
+
+
+@pytest.mark.parametrize("scheme, c0, bound", [
+    ("gear5", 3 / 16, 1e-4), ("gear5", 3 / 20, 1e-4),
+    # Verlet is symplectic: no drift, but its energy error oscillates with (ω₀Δt)² during
+    # contacts; measured 1.3e-4 at t_c/50.
+    ("verlet", 0.15, 5e-4),
+])
+def test_energy_drift_frictionless_undamped_box(scheme, c0, bound):
+    """40 grains in a box, μ = 0, no damping, dt = t_c/50: |ΔE|/E over 10⁵ steps."""
+    sc = gas(40, {"gamma_n": 0.0, "gamma_t": 0.0, "mu": 0.0}, BOX, scheme, c0)
+    sim = Simulation(sc)
+    e0 = sim.energies()["total"]
+    sim.run(steps=100_000)
+    e1 = sim.energies()["total"]
+    assert sim.contacts().i.size >= 0
+    assert abs(e1 - e0) / e0 < bound
+    sim.close()
+
+
+def test_momentum_is_conserved_to_round_off_with_friction_and_damping():
+    sc = gas(40, {}, walls=None)
+    sim = Simulation(sc)
+    _x, v = sim.kinematics()
+    m = sc.mass[:, None]
+    p0 = (m * v[:, :2]).sum(axis=0)
+    sim.run(steps=20_000)
+    _x, v = sim.kinematics()
+    p1 = (m * v[:, :2]).sum(axis=0)
+    scale = float(np.sum(m[:, 0] * np.hypot(*v[:, :2].T)))
+    assert np.abs(p1 - p0).max() < 1e-12 * scale
+    sim.close()
