@@ -232,8 +232,7 @@ def test_forced_fallback_notice_once(monkeypatch, capsys):
 
 def test_real_fallback_without_vulkan(tmp_path):
     """No Vulkan driver at all (fresh interpreter): auto falls back to legacy and says so once."""
-    code = textwrap.dedent(
-        """
+    code = """
         import numpy as np
         from tmill.frame import Contacts, Frame
         from tmill.render import Renderer
@@ -244,16 +243,43 @@ def test_real_fallback_without_vulkan(tmp_path):
             img = r.render(f)
         print("BACKEND", r.backend, img.shape)
         """
-    )
-    env = dict(os.environ, VK_ICD_FILENAMES=str(tmp_path / "none.json"),
-               VK_DRIVER_FILES=str(tmp_path / "none.json"))
-    repo = Path(__file__).resolve().parents[1]
-    env["PYTHONPATH"] = os.pathsep.join([str(repo), env.get("PYTHONPATH", "")])
-    res = subprocess.run([sys.executable, "-c", code], env=env, cwd=tmp_path,
-                         capture_output=True, text=True, timeout=120)
+    none = str(tmp_path / "none.json")
+    res = _run_fresh(code, tmp_path, VK_ICD_FILENAMES=none, VK_DRIVER_FILES=none)
     assert res.returncode == 0, res.stderr
     assert "BACKEND legacy (64, 64, 3)" in res.stdout
     assert res.stderr.count("GGUI unavailable") == 1
+
+
+def _run_fresh(code: str, cwd: Path, **env: str) -> subprocess.CompletedProcess:
+    full = dict(os.environ, **env)
+    repo = Path(__file__).resolve().parents[1]
+    full["PYTHONPATH"] = os.pathsep.join([str(repo), full.get("PYTHONPATH", "")])
+    return subprocess.run([sys.executable, "-c", textwrap.dedent(code)], env=full, cwd=cwd,
+                          capture_output=True, text=True, timeout=120)
+
+
+def test_ggui_sizes_switch_and_exit_cleanly(tmp_path):
+    """Renderers of different sizes take turns with the one GGUI window; the process exits with
+    status 0 (two live GGUI windows segfault at exit) and leaves no imgui.ini behind."""
+    res = _run_fresh(
+        """
+        import numpy as np
+        from tmill.frame import Contacts, Frame
+        from tmill.render import Renderer
+        f = Frame(0, 0.0, np.zeros((1, 2)), np.array([0.5]), np.array([2e3]), Contacts.empty(),
+                  drum_diameter=8.0)
+        for size in (160, 64, 160):
+            r = Renderer(size, "ggui")
+            img = r.render(f)
+            assert img.shape == (size, size, 3)
+            assert (img[size // 2, size // 2] == r.scale.rgb8(2e3)).all()
+        print("OK")
+        """,
+        tmp_path,
+    )
+    assert res.returncode == 0, res.stderr[-2000:]
+    assert "OK" in res.stdout
+    assert not (tmp_path / "imgui.ini").exists()
 
 
 def test_mp4_and_png_sink(tmp_path, renderer):

@@ -1,10 +1,13 @@
 """GGUI backend: a Taichi ``ti.ui.Window(show_window=False)`` offscreen canvas (needs Vulkan).
 
-One window per frame size is created per process and reused by every renderer of that size:
-creating a window costs tens of milliseconds to seconds and each holds a Vulkan swap chain. The draw
-list of a frame is uploaded into Taichi fields that grow (never shrink) with the number of discs and
-segments; unused slots are parked outside the canvas with radius 0. The frame is read back once with
-``get_image_buffer_as_numpy`` (which also clears the canvas's draw list for the next frame).
+One window is alive per process, created at the first frame and reused by every renderer of its
+size: creating a window costs 0.05–0.5 s. A renderer of another size destroys it and makes its own.
+Never two at once: with two GGUI windows alive, Taichi 1.7.4 segfaults at interpreter exit (and
+destroying the second of two segfaults at once) — measured here, so do not "fix" it by caching one
+window per size. The draw list of a frame is uploaded into Taichi fields that grow (never shrink)
+with the number of discs and segments; unused slots are parked outside the canvas with radius 0.
+The frame is read back once with ``get_image_buffer_as_numpy`` (which also clears the canvas's
+draw list for the next frame).
 
 GGUI coordinates: positions are fractions of the canvas ([0, 1]², y up), circle radii and line
 widths fractions of the canvas height. GGUI does not antialias, so edges are hard.
@@ -62,46 +65,52 @@ def quiet_taichi() -> Iterator[None]:
         _logging.set_logging_level(previous)
 
 
-#: size -> (Taichi program the window was made under, window). Reused across renderers.
-_WINDOWS: dict[int, tuple[Any, Any]] = {}
-
-
+#: The one live window: (Taichi program it was made under, size, window, canvas), or None.
+_CURRENT: tuple[Any, int, Any, Any] | None = None
 _IMGUI_INI = "imgui.ini"
 _cleanup_registered = False
 _ini_existed = True
 
 
-def _cleanup() -> None:
-    """At exit: destroy the windows, then delete the ``imgui.ini`` that Dear ImGui (inside GGUI)
-    writes into the working directory when a window is destroyed, unless it was there before —
-    a render must not leave stray files in the user's (or the repository's) directory."""
-    for _, window in list(_WINDOWS.values()):
+def _destroy_current() -> None:
+    global _CURRENT
+    if _CURRENT is not None:
         with contextlib.suppress(Exception):
-            window.destroy()
-    _WINDOWS.clear()
+            _CURRENT[2].destroy()
+        _CURRENT = None
+
+
+def _cleanup() -> None:
+    """At exit: destroy the window, then delete the ``imgui.ini`` that Dear ImGui (inside GGUI)
+    writes into the working directory when a window is destroyed, unless it was there before — a
+    render must not leave stray files in the user's (or the repository's) directory."""
+    _destroy_current()
     if not _ini_existed:
         with contextlib.suppress(OSError):
             os.remove(_IMGUI_INI)
 
 
-def _window(size: int) -> Any:
-    global _cleanup_registered, _ini_existed
+def window_and_canvas(size: int) -> tuple[Any, Any]:
+    """The live ``size`` × ``size`` offscreen window and its canvas (created or swapped in)."""
+    global _CURRENT, _cleanup_registered, _ini_existed
     import taichi as ti
     from taichi.lang import impl
 
     prog = impl.get_runtime().prog
-    cached = _WINDOWS.get(size)
-    if cached is not None and cached[0] is prog:
-        return cached[1]
+    if _CURRENT is not None and _CURRENT[0] is prog and _CURRENT[1] == size:
+        return _CURRENT[2], _CURRENT[3]
     if not _cleanup_registered:
         _ini_existed = os.path.exists(_IMGUI_INI)
         # Registered after Taichi's own atexit hooks, so it runs before them (LIFO).
         atexit.register(_cleanup)
         _cleanup_registered = True
+    _destroy_current()
     # show_window=False: no display needed; vsync would block on a swap chain nobody presents.
-    window = ti.ui.Window(f"tmill {size}", (size, size), vsync=False, show_window=False)
-    _WINDOWS[size] = (prog, window)
-    return window
+    with quiet_taichi():
+        window = ti.ui.Window(f"tmill {size}", (size, size), vsync=False, show_window=False)
+        canvas = window.get_canvas()
+    _CURRENT = (prog, size, window, canvas)
+    return window, canvas
 
 
 class GGUIBackend:
@@ -115,9 +124,7 @@ class GGUIBackend:
     def __init__(self, size: int) -> None:
         ensure_taichi()
         self.size = size
-        with quiet_taichi():
-            self._window = _window(size)
-            self._canvas = self._window.get_canvas()
+        window_and_canvas(size)  # fail here (no Vulkan) rather than at the first frame
         self._cap_c = 0
         self._cap_s = 0
         self._fields_prog: Any = None
@@ -147,7 +154,7 @@ class GGUIBackend:
         """Render ``draw``: (size, size, 3) uint8, row 0 at the top."""
         s = float(self.size)
         n_c, n_s = len(draw.radii), len(draw.seg_a)
-        self._fields(n_c, n_s)
+        self._fields(max(n_c, 1), n_s)
         cap = self._cap_c
         centres = np.full((cap, 2), -1.0, np.float32)  # parked off-canvas
         centres[:n_c] = to_transposed(draw.centres, s)
@@ -155,8 +162,8 @@ class GGUIBackend:
         radii[:n_c] = draw.radii / s
         colours = np.zeros((cap, 3), np.float32)
         colours[:n_c] = draw.colours / 255.0
+        window, canvas = window_and_canvas(self.size)
         with quiet_taichi():
-            canvas = self._canvas
             canvas.set_background_color(tuple(c / 255.0 for c in draw.background))
             self._centres.from_numpy(centres)
             self._radii.from_numpy(radii)
@@ -174,8 +181,8 @@ class GGUIBackend:
                     self._vertices, width=draw.seg_width / s,
                     color=tuple(c / 255.0 for c in draw.seg_colour),
                 )
-            buf = self._window.get_image_buffer_as_numpy()  # (W, H, 4) float32, [x, y]
+            buf = window.get_image_buffer_as_numpy()  # (W, H, 4) float32, [x, y]
         return buffer_to_image(buf)
 
     def close(self) -> None:
-        """Nothing to release: the window is cached for reuse (see module docstring)."""
+        """Nothing to release: the window stays alive for the next renderer (module docstring)."""

@@ -3,6 +3,13 @@
 It draws the same :class:`~tmill.render.DrawList` as the GGUI backend. Differences that the pixel
 tests allow for: ``ti.GUI`` antialiases disc and line edges (GGUI does not). It takes circle radii
 in pixels and a line "radius" that is half the line's width.
+
+For discs ``ti.GUI`` puts pixel i's *centre* at coordinate i (GGUI and :class:`~tmill.render.View`:
+at i + 0.5) and fills a pixel by coverage ``clamp(r - d, 0, 1)`` (d: distance of the pixel centre),
+so its edges sit half a pixel inside r; its lines use the same pixel convention as GGUI but also
+come out half a pixel thin on each side. Disc centres are therefore shifted by half a pixel, and
+disc radii and line half-widths enlarged by half a pixel: measured so that both backends paint the
+same pixels (identical for discs, a few pixels per line differ).
 """
 
 from __future__ import annotations
@@ -16,6 +23,16 @@ def _hex(rgb: np.ndarray) -> np.ndarray:
     """(..., 3) uint8 → (...) uint32 0xRRGGBB."""
     c = np.asarray(rgb, dtype=np.uint32)
     return (c[..., 0] << 16) | (c[..., 1] << 8) | c[..., 2]
+
+
+#: Measured offsets (pixels) that align ti.GUI's rasterisation with GGUI's (see module docstring).
+DISC_SHIFT = -0.5
+EDGE_GROW = 0.5
+
+
+def _to_gui(xy: np.ndarray, size: float, shift: float = 0.0) -> np.ndarray:
+    """Pixels (x right, y up) → ti.GUI's normalised coordinates of the transposed picture."""
+    return np.ascontiguousarray(to_transposed(xy, size) + shift / size, dtype=np.float32)
 
 
 class LegacyBackend:
@@ -37,15 +54,15 @@ class LegacyBackend:
         gui.clear(int(_hex(np.array(draw.background))))
         if len(draw.radii):
             gui.circles(
-                np.ascontiguousarray(to_transposed(draw.centres, s), dtype=np.float32),
-                radius=np.ascontiguousarray(draw.radii, dtype=np.float32),
+                _to_gui(draw.centres, s, DISC_SHIFT),
+                radius=np.ascontiguousarray(draw.radii + EDGE_GROW, dtype=np.float32),
                 color=_hex(draw.colours),
             )
         if len(draw.seg_a):
             gui.lines(
-                np.ascontiguousarray(to_transposed(draw.seg_a, s), dtype=np.float32),
-                np.ascontiguousarray(to_transposed(draw.seg_b, s), dtype=np.float32),
-                radius=0.5 * draw.seg_width,
+                _to_gui(draw.seg_a, s),
+                _to_gui(draw.seg_b, s),
+                radius=0.5 * draw.seg_width + EDGE_GROW,
                 color=int(_hex(np.array(draw.seg_colour))),
             )
         # (W, H, 4) float32 indexed [x, y]; drawn transposed, so already in image order.
