@@ -1,0 +1,1 @@
+"""Benchmarks and studies: ``tmill bench`` (speed), ``tmill accuracy`` (speed against error)."""

@@ -1,0 +1,103 @@
+"""``tmill bench``: cost of the steady rotating drum, compile and preparation excluded.
+
+The paper's drum (Ω = 10 rad/s, dt = 5 µs, disc masses) at N grains; for N ≠ 800 the drum is
+scaled to the same fill (D ∝ √N). Each size is prepared once (settle, then spin up) and the
+prepared state is cached, so repeated benchmarks measure only the steady state.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import statistics
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from tmill.scene import Scene, load_scene
+
+PAPER_SCENE = Path(__file__).resolve().parents[2] / "scenes" / "mill-omega10.toml"
+
+
+@dataclass
+class BenchResult:
+    n: int
+    diameter: float
+    us_per_step: float  # median over repeats
+    us_per_step_min: float
+    particle_steps_per_s: float
+    repeats: int
+    steps: int
+    rebuild_interval: float  # steps per Verlet-list rebuild during the measurement
+    prep_seconds: float  # 0 when the prepared state came from the cache
+
+
+def bench_scene(n: int, base: str | Path = PAPER_SCENE) -> Scene:
+    d = 8.0 * (n / 800.0) ** 0.5
+    # Settling from a drum-wide random insertion takes ~√(2D/g); spin up for a quarter turn.
+    settle = max(0.3, 1.5 * (2 * d / 981.0) ** 0.5)
+    return load_scene(base, overrides={
+        "grains.count": n, "mill.diameter": d, "run.settle_time": settle,
+        "run.spinup_time": 0.3, "run.measure_time": 0.0,
+    })
+
+
+def _cache_dir() -> Path:
+    root = os.environ.get("TMILL_CACHE") or os.path.join(os.path.expanduser("~"), ".cache", "tmill")
+    p = Path(root) / "bench"
+    p.mkdir(parents=True, exist_ok=True)
+    return p
+
+
+def run_bench(n: int, steps: int = 2000, repeats: int = 5, arch: str = "cpu",
+              threads: int | None = None, use_cache: bool = True) -> BenchResult:
+    from tmill.engine.simulation import Simulation, scene_digest
+
+    scene = bench_scene(n)
+    sim = Simulation(scene, arch=arch, threads=threads)
+    sim.steps_per_call = steps
+    prep = scene.settle_steps + scene.spinup_steps
+    cache = _cache_dir() / f"n{n}-{scene_digest(scene)}.npz"
+    t0 = time.perf_counter()
+    if use_cache and cache.exists():
+        with np.load(cache) as z:
+            sim.restore({k: z[k] for k in z.files})
+        prep_s = 0.0
+    else:
+        sim.steps_per_call = 5000
+        sim.run(steps=prep)
+        prep_s = time.perf_counter() - t0
+        if use_cache:
+            np.savez(cache, **sim.checkpoint())
+        sim.steps_per_call = steps
+    sim.run(steps=steps)  # warm-up: compiles nothing new, touches the caches
+    times = []
+    r0 = sim.rebuilds
+    for _ in range(repeats):
+        t = time.perf_counter()
+        sim.run(steps=steps)
+        times.append(time.perf_counter() - t)
+    rebuilds = max(sim.rebuilds - r0, 1)
+    sim.close()
+    med = statistics.median(times)
+    return BenchResult(
+        n=n, diameter=float(scene.drum_diameter), us_per_step=1e6 * med / steps,
+        us_per_step_min=1e6 * min(times) / steps, particle_steps_per_s=n * steps / med,
+        repeats=repeats, steps=steps, rebuild_interval=steps * repeats / rebuilds,
+        prep_seconds=prep_s,
+    )
+
+
+def format_table(results: list[BenchResult]) -> str:
+    lines = ["     N   D (cm)   µs/step (median, min)   particle-steps/s   steps/rebuild",
+             "------  -------  ----------------------  -----------------  -------------"]
+    for r in results:
+        lines.append(f"{r.n:6d}  {r.diameter:7.2f}  {r.us_per_step:10.1f} {r.us_per_step_min:10.1f}"
+                     f"   {r.particle_steps_per_s:17.3g}  {r.rebuild_interval:13.1f}")
+    return "\n".join(lines)
+
+
+def to_json(results: list[BenchResult]) -> str:
+    return json.dumps([asdict(r) for r in results], indent=2)

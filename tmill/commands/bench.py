@@ -1,0 +1,50 @@
+"""``tmill bench``: µs/step and particle-steps/s of the steady rotating drum."""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import sys
+from pathlib import Path
+
+from tmill.runtime import ARCHES
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("bench", help="measure µs/step of the paper's drum at several N",
+                       description=__doc__)
+    p.add_argument("--sizes", default="800,3200,12800",
+                   help="comma-separated grain counts (drum scaled to equal fill)")
+    p.add_argument("--steps", type=int, default=2000, help="steps per timed repeat")
+    p.add_argument("--repeats", type=int, default=5, help="timed repeats (median reported)")
+    p.add_argument("--arch", default="cpu", choices=ARCHES)
+    p.add_argument("--threads", type=int, default=None)
+    p.add_argument("--no-cache", action="store_true", help="prepare every state afresh")
+    p.add_argument("--json", metavar="FILE", help="also write the results as JSON")
+    p.set_defaults(func=main)
+
+
+def main(args: argparse.Namespace) -> int:
+    from tmill.errors import TmillError
+
+    try:
+        sizes = [int(s) for s in args.sizes.split(",") if s.strip()]
+    except ValueError:
+        raise TmillError(f"--sizes: expected integers like 800,3200, got {args.sizes!r}") from None
+    if not sizes or min(sizes) < 2:
+        raise TmillError("--sizes: give grain counts ≥ 2")
+    if args.steps < 1 or args.repeats < 1:
+        raise TmillError("--steps and --repeats must be ≥ 1")
+    from tmill.bench.speed import format_table, run_bench, to_json
+
+    results = []
+    for n in sizes:
+        print(f"N = {n}: preparing (cached after the first time) and timing ...", file=sys.stderr)
+        results.append(run_bench(n, args.steps, args.repeats, args.arch, args.threads,
+                                 use_cache=not args.no_cache))
+    print(f"tmill bench — paper drum, Ω = 10 rad/s, dt = 5 µs, arch {args.arch}, "
+          f"{platform.processor() or platform.machine()}")
+    print(format_table(results))
+    if args.json:
+        Path(args.json).write_text(to_json(results))
+    return 0
