@@ -18,7 +18,6 @@ import numpy as np
 
 from tmill.scene import Scene, load_scene
 
-PAPER_SCENE = Path(__file__).resolve().parents[2] / "scenes" / "mill-omega10.toml"
 
 
 @dataclass
@@ -34,7 +33,10 @@ class BenchResult:
     prep_seconds: float  # 0 when the prepared state came from the cache
 
 
-def bench_scene(n: int, base: str | Path = PAPER_SCENE) -> Scene:
+def bench_scene(n: int, base: str | Path | None = None) -> Scene:
+    from tmill.paths import scene_path
+
+    base = base or scene_path("mill-omega10.toml")
     d = 8.0 * (n / 800.0) ** 0.5
     # Settling from a drum-wide random insertion takes ~√(2D/g); spin up for a quarter turn.
     settle = max(0.3, 1.5 * (2 * d / 981.0) ** 0.5)
