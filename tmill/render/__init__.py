@@ -196,7 +196,7 @@ def layout(
         seg_a=seg[:, 0, :],
         seg_b=seg[:, 1, :],
         # Chain lines: visible (≥ 1.5 px) but thinner than a grain so its colour still shows.
-        seg_width=float(min(max(0.25 * rmed, 1.5), 4.0)),
+        seg_width=float(min(max(0.4 * rmed, 1.5), 5.0)),
         seg_colour=INK,
     )
     return draw, view

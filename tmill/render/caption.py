@@ -106,7 +106,9 @@ def annotate(
     small = font(max(8, round(0.02 * size)))
     length = round(0.24 * size)
     thick = max(4, round(0.018 * size))
-    x0 = size - margin - length
+    last = tick_label(scale.decades()[-1]) if scale.decades() else ""
+    # Room for half of the last tick label, which is centred on the bar's right end.
+    x0 = size - margin - length - round(0.5 * measure.textlength(last, font=small))
     label_h = small.getbbox("10⁴")[3]
     y0 = size - margin - label_h - pad - thick
     title = f"{scale.label}, bold > {BOLD_PRESSURE:g}"
