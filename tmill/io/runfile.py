@@ -265,7 +265,9 @@ class RunFile:
         if not self.path.exists():
             raise RunFileError(f"{self.path}: no such file")
         try:
-            self._f = h5py.File(self.path, "r")
+            # No HDF5 file lock: a run still being written can be read; its committed frames
+            # are consistent by the write order (see the module docstring).
+            self._f = h5py.File(self.path, "r", locking=False)
         except OSError:
             raise RunFileError(f"{self.path}: not an HDF5 file (or damaged beyond reading)") from None
         f = self._f
