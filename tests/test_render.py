@@ -439,3 +439,34 @@ def test_live_renderer(tmp_path):
         assert sum(1 for _ in reader) == 3
     with pytest.raises(TmillError):
         live_renderer(out, "synthetic")  # exists
+
+
+def test_run_render_matches_offline_render(tmp_path):
+    """``tmill run --render`` and ``tmill render`` of the same run give the same video (one code
+    path: the run loop calls the same renderer on each recorded frame)."""
+    repo = Path(__file__).resolve().parents[1]
+    scene = repo / "scenes" / "tests" / "small-mill.toml"
+    if not scene.exists():
+        pytest.skip("small-mill test scene not present")
+    path = os.pathsep.join([str(repo), os.environ.get("PYTHONPATH", "")])
+    env = dict(os.environ, PYTHONPATH=path)
+
+    def tmill(*args):
+        return subprocess.run([sys.executable, "-m", "tmill", *map(str, args)], cwd=tmp_path,
+                              env=env, capture_output=True, text=True, timeout=300)
+
+    res = tmill("run", scene, "--out", "r.h5", "--render", "live.mp4", "--quiet")
+    assert res.returncode == 0, res.stderr[-2000:]
+    res = tmill("render", "r.h5", "--out", "offline.mp4", "--size", 800)
+    assert res.returncode == 0, res.stderr[-2000:]
+    import imageio.v2 as imageio
+
+    with imageio.get_reader(tmp_path / "live.mp4", format="FFMPEG") as a, \
+            imageio.get_reader(tmp_path / "offline.mp4", format="FFMPEG") as b:
+        live, offline = [im for im in a], [im for im in b]  # list() trips on len() = inf
+    from tmill.io import RunFile
+
+    with RunFile(tmp_path / "r.h5") as rf:
+        assert len(live) == len(offline) == rf.n_frames > 0
+    assert all(np.array_equal(x, y) for x, y in zip(live, offline, strict=True))
+    assert not (tmp_path / "imgui.ini").exists()

@@ -44,7 +44,10 @@ def font(px: int):  # -> PIL.ImageFont.FreeTypeFont | ImageFont
     path = _font_path()
     if path is not None:
         return ImageFont.truetype(path, px)
-    return ImageFont.load_default(size=px)
+    try:
+        return ImageFont.load_default(size=px)
+    except TypeError:  # Pillow < 10.1: a fixed-size bitmap font
+        return ImageFont.load_default()
 
 
 def _has_omega(f) -> bool:
@@ -124,7 +127,9 @@ def annotate(
         d.text((x0 + length - (tb[2] - tb[0]) - ox, title_y - oy), title, font=small, fill=ink)
         for x, label in ticks:
             d.line((x - ox, y0 + thick - oy, x - ox, y0 + thick + pad - oy), fill=ink, width=1)
-            d.text((x - ox, y0 + thick + pad - oy), label, font=small, fill=ink, anchor="mt")
+            # Centred by hand: anchors need a FreeType font, the fallback font may be a bitmap.
+            half = 0.5 * d.textlength(label, font=small)
+            d.text((x - half - ox, y0 + thick + pad - oy), label, font=small, fill=ink)
 
     _panel(image, (x0 - 3 * pad, title_y + tb[1] - pad, size - pad, size - pad), bar_text)
     # The bar's exact bytes (not blended with the box) so it shows the scale's true colours.
