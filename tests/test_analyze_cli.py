@@ -149,3 +149,99 @@ def test_shared_colour_scales_and_axis_units(tmp_path):
         for ax in fig.axes:
             if ax.get_label() != "<colorbar>":
                 assert "(" in ax.get_xlabel() and "(" in ax.get_ylabel(), ax.get_xlabel()
+
+
+# ---------------------------------------------------------------------------------------------
+# tmill paper: the verdicts from summaries, and the whole pipeline in quick mode
+# ---------------------------------------------------------------------------------------------
+
+
+def fake_summary(omega, grows=True, frac3000=0.2, angle=5.0, wall=0.3, decays=True, p99=80.0):
+    return {
+        "drum_omega": omega, "drum_diameter": 8.0,
+        "chain_length_decay": {"points": 6, "decays": decays, "r2": 0.97 if decays else 0.2,
+                               "L0": 1.5, "L0_err": 0.1, "L_min": 2, "L_max": 7, "min_count": 3},
+        "max_pressure_vs_length": {"slope": 500.0 if grows else 10.0, "slope_err": 50.0,
+                                   "spearman": 0.9 if grows else 0.1, "L_max": 9,
+                                   "growth_ratio": 1.8, "points": 6, "min_chains": 5},
+        "stress_maximum": {"angle_deg": angle, "distance_from_wall": wall, "threshold": 3000.0,
+                           "events_mean_angle_deg": angle, "events_median_wall_distance": wall},
+        "pressure_fraction_above": {"1000": 0.5, "3000": frac3000},
+        "pressure_ratio": {"median": 3.0, "p99": p99, "max": 500.0},
+    }
+
+
+def verdicts(summaries):
+    from tmill.analysis.paper import evaluate_claims
+
+    return [c.verdict for c in evaluate_claims(summaries)]
+
+
+def test_claims_hold_for_the_paper_picture_in_any_order():
+    runs = [fake_summary(19.0, grows=False, frac3000=0.05, angle=60.0),
+            fake_summary(2.0), fake_summary(10.0, angle=30.0)]
+    assert verdicts(runs) == ["holds"] * 5
+
+
+@pytest.mark.parametrize(
+    "change, index",
+    [
+        ({2: {"grows": True}}, 1),  # the fastest regime also grows
+        ({0: {"grows": False}}, 1),  # a slow regime does not grow
+        ({2: {"frac3000": 0.3}}, 3),  # more high-pressure grains at 19
+        ({1: {"wall": 2.0}}, 2),  # stress maximum far from the wall at 10
+        ({0: {"angle": -90.0}}, 2),  # stress maximum on the side at 2
+        ({1: {"decays": False}}, 0),  # no exponential decay at 10
+        ({0: {"p99": 5.0}}, 4),  # no ~100-fold pressure ratio
+    ],
+)
+def test_each_claim_can_fail(change, index):
+    base = [{}, {}, {"grows": False, "frac3000": 0.05}]
+    for k, kw in change.items():
+        base[k] = {**base[k], **kw}
+    runs = [fake_summary(om, **kw) for om, kw in zip((2.0, 10.0, 19.0), base, strict=True)]
+    got = verdicts(runs)
+    assert got[index] == "does not hold"
+    assert got.count("does not hold") == 1
+
+
+def test_borderline_verdicts_are_flagged():
+    from tmill.analysis.paper import evaluate_claims
+
+    fast = fake_summary(19.0, grows=False, frac3000=0.05)
+    fast["max_pressure_vs_length"]["spearman"] = 0.67  # just below ρ = 0.7: "does not grow"
+    claims = evaluate_claims([fake_summary(2.0), fake_summary(10.0), fast])
+    assert claims[1].verdict == "holds"
+    assert "ρ = 0.67 vs 0.7" in claims[1].borderline
+    assert [c.borderline for k, c in enumerate(claims) if k != 1] == [""] * 4
+
+
+def test_missing_numbers_are_undetermined():
+    runs = [fake_summary(2.0), fake_summary(10.0), fake_summary(19.0, grows=False, frac3000=0.0)]
+    runs[0]["stress_maximum"]["angle_deg"] = None
+    runs[2]["max_pressure_vs_length"]["points"] = 1
+    got = verdicts(runs)
+    assert got[1] == "undetermined" and got[2] == "undetermined"
+
+
+def test_paper_quick_end_to_end(tmp_path, capsys):
+    pytest.importorskip("taichi")
+    out = tmp_path / "paper"
+    assert main(["paper", "--quick", "--out", str(out), "--quiet", "--threads", "1"]) == 0
+    report = (out / "report.md").read_text()
+    assert "Mode: **quick" in report and "| total |" in report
+    # Every claim got a verdict with numbers, every figure exists.
+    claims = report.split("## Claims")[1].split("## Measurements")[0]
+    assert claims.count("**holds**") + claims.count("**does not hold**") + claims.count(
+        "**undetermined**") == 5
+    for stem in ("fig1", "fig2", "fig3", "fig4", "fig5", "fig6", "pressure_ratio"):
+        assert (out / "figures" / f"{stem}.png").exists()
+    for name in ("mill-omega02", "mill-omega10", "mill-omega19"):
+        assert json.loads((out / "summaries" / f"{name}.json").read_text())["frames"] == 10
+    capsys.readouterr()
+    # A second call refuses to replace the report; --reuse --overwrite re-analyses the runs.
+    assert main(["paper", "--quick", "--out", str(out), "--quiet"]) == 2
+    assert "--overwrite" in one_line_error(capsys)
+    assert main(["paper", "--quick", "--out", str(out), "--quiet", "--reuse", "--overwrite",
+                 "--no-render"]) == 0
+    assert "reused an existing run file" in (out / "report.md").read_text()

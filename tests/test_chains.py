@@ -45,8 +45,9 @@ def dense_bed(n_side: int, seed: int, jitter: float = 0.015) -> tuple[np.ndarray
     i, j = close_pairs(pos, rad)
     overlap = rad[i] + rad[j] - np.hypot(*(pos[i] - pos[j]).T)
     fn = 1.0e5 * overlap * rng.lognormal(0.0, 0.5, len(i))
-    p = np.bincount(i, fn, len(k)) + np.bincount(j, fn, len(k))
-    p *= 1000.0 / np.median(p)  # about half the grains strong
+    p = (np.bincount(i, fn, len(k)) + np.bincount(j, fn, len(k))).astype(np.float64)
+    if np.median(p) > 0:  # about half the grains strong (a tiny bed may have no contacts)
+        p *= 1000.0 / np.median(p)
     return pos, rad, p, np.stack([i, j], axis=1), fn
 
 

@@ -40,17 +40,32 @@ BOTTOM_MAX_ANGLE = 45.0  # degrees from the lowest point of the drum
 WALL_MAX_FRACTION = 0.125  # distance from the wall ≤ D/8 (1 cm in the 8 cm drum)
 RATIO_P99_RANGE = (30.0, 300.0)  # "up to ~100 times": the 99th percentile within ×/÷ 3 of 100
 
+#: A verdict is flagged *borderline* when a deciding number lies this close to its threshold
+#: (relative; absolute margins instead for R² ±0.02, Spearman ρ ±0.05, slope ±0.5 σ), so that a
+#: reader does not take a coin flip for a result.
+BORDERLINE = 0.1
+
 HOLDS, FAILS, UNKNOWN = "holds", "does not hold", "undetermined"
 
 
 @dataclass(frozen=True)
 class Claim:
-    """One claim of the paper: its wording, the verdict, the numbers behind it, the criterion."""
+    """One claim of the paper: its wording, the verdict, the numbers behind it, the criterion,
+    and ``borderline`` (empty, or which deciding numbers sit near their thresholds)."""
 
     claim: str
     verdict: str
     evidence: str
     criterion: str
+    borderline: str = ""
+
+
+def _near(value: Any, threshold: float, tol: float | None = None) -> bool:
+    """True if ``value`` lies within ``tol`` (absolute; default BORDERLINE × |threshold|) of
+    ``threshold``."""
+    if value is None or not math.isfinite(value):
+        return False
+    return abs(value - threshold) <= (BORDERLINE * abs(threshold) if tol is None else tol)
 
 
 def _num(v: Any, spec: str = ".3g") -> str:
@@ -63,17 +78,19 @@ def _label(s: dict[str, Any]) -> str:
     return f"Ω = {_num(s.get('drum_omega'), 'g')} rad/s"
 
 
-def _exponential(s: dict[str, Any]) -> tuple[bool | None, str]:
+def _exponential(s: dict[str, Any], flags: list[str]) -> tuple[bool | None, str]:
     d = s["chain_length_decay"]
     if not d.get("points"):
         return None, f"{_label(s)}: no length with ≥ {d.get('min_count', 3)} chains"
     ok = bool(d["decays"] and d["points"] >= EXP_MIN_POINTS and (d["r2"] or 0) >= EXP_MIN_R2)
+    if d["decays"] and _near(d["r2"], EXP_MIN_R2, 0.02):
+        flags.append(f"{_label(s)}: R² = {_num(d['r2'], '.3f')} vs {EXP_MIN_R2}")
     return ok, (f"{_label(s)}: L₀ = {_num(d['L0'])} ± {_num(d['L0_err'], '.2g')}, R² = "
                 f"{_num(d['r2'], '.3f')} over L = {d['L_min']}..{d['L_max']} "
                 f"({d['points']} lengths)")
 
 
-def _growth(s: dict[str, Any]) -> tuple[bool | None, str]:
+def _growth(s: dict[str, Any], flags: list[str]) -> tuple[bool | None, str]:
     t = s["max_pressure_vs_length"]
     text = (f"{_label(s)}: slope {_num(t['slope'])} ± {_num(t['slope_err'], '.2g')} dyn/grain, "
             f"Spearman ρ = {_num(t['spearman'], '.2f')}, max P at L = {t['L_max']} / at L = 2: "
@@ -83,16 +100,27 @@ def _growth(s: dict[str, Any]) -> tuple[bool | None, str]:
         return None, text
     err = t["slope_err"] or 0.0
     grows = bool((t["spearman"] or 0) >= GROWTH_MIN_RHO and t["slope"] > GROWTH_SIGMAS * err)
+    if _near(t["spearman"], GROWTH_MIN_RHO, 0.05):
+        flags.append(f"{_label(s)}: ρ = {_num(t['spearman'], '.2f')} vs {GROWTH_MIN_RHO}")
+    if err > 0 and _near(t["slope"] / err, GROWTH_SIGMAS, 0.5):
+        sig = t["slope"] / err
+        flags.append(f"{_label(s)}: slope = {_num(sig, '.2f')} σ vs {GROWTH_SIGMAS:g} σ")
     return grows, text
 
 
-def _bottom_wall(s: dict[str, Any]) -> tuple[bool | None, str]:
+def _bottom_wall(s: dict[str, Any], flags: list[str]) -> tuple[bool | None, str]:
     sm = s["stress_maximum"]
     d = s.get("drum_diameter")
     if sm.get("angle_deg") is None or not d:
         return None, f"{_label(s)}: no grain above {_num(sm.get('threshold'), 'g')} dyn"
     near = sm["distance_from_wall"] <= WALL_MAX_FRACTION * d
     ok = bool(abs(sm["angle_deg"]) <= BOTTOM_MAX_ANGLE and near)
+    if _near(abs(sm["angle_deg"]), BOTTOM_MAX_ANGLE):
+        ang = _num(sm["angle_deg"], ".0f")
+        flags.append(f"{_label(s)}: angle {ang}° vs ±{BOTTOM_MAX_ANGLE:g}°")
+    if _near(sm["distance_from_wall"], WALL_MAX_FRACTION * d):
+        flags.append(f"{_label(s)}: wall distance {_num(sm['distance_from_wall'], '.2f')} cm vs "
+              f"{WALL_MAX_FRACTION * d:.2g} cm")
     return ok, (f"{_label(s)}: peak {_num(sm['angle_deg'], '.0f')}° from the bottom, "
                 f"{_num(sm['distance_from_wall'], '.2f')} cm from the wall (all P > "
                 f"{_num(sm['threshold'], 'g')} dyn grains: mean angle "
@@ -118,16 +146,18 @@ def evaluate_claims(summaries: Sequence[dict[str, Any]]) -> list[Claim]:
     slow, fast = runs[:-1] or runs, runs[-1]
     claims: list[Claim] = []
 
-    results = [_exponential(s) for s in runs]
+    flags: list[str] = []
+    results = [_exponential(s, flags) for s in runs]
     claims.append(Claim(
         "The frequency of force chains decreases almost exponentially with their length L "
         "(fig. 2 left).",
         _combine([r[0] for r in results]), "; ".join(r[1] for r in results),
         f"in every regime: a decaying weighted fit of ln(frequency) vs L with R² ≥ {EXP_MIN_R2} "
-        f"over ≥ {EXP_MIN_POINTS} lengths that have ≥ 3 chains",
+        f"over ≥ {EXP_MIN_POINTS} lengths that have ≥ 3 chains", "; ".join(flags),
     ))
 
-    results = [_growth(s) for s in runs]
+    flags = []
+    results = [_growth(s, flags) for s in runs]
     if len(runs) >= 2:
         parts = [r[0] for r in results[:-1]] + [
             None if results[-1][0] is None else not results[-1][0]]
@@ -137,10 +167,13 @@ def evaluate_claims(summaries: Sequence[dict[str, Any]]) -> list[Claim]:
             _combine(parts), "; ".join(r[1] for r in results),
             f"'grows': Spearman ρ ≥ {GROWTH_MIN_RHO} and slope > {GROWTH_SIGMAS:g} σ over ≥ "
             f"{GROWTH_MIN_POINTS} lengths with ≥ 5 chains; required for the slower regimes, "
-            "required *not* to hold for the fastest",
+            "required *not* to hold for the fastest", "; ".join(flags),
         ))
 
-    results = [_bottom_wall(s) for s in runs]
+    flags = []
+    results = [_bottom_wall(s, flags) for s in slow]
+    # The fastest regime is listed, not judged: its margins do not matter.
+    results += [_bottom_wall(s, []) for s in runs[len(slow):]]
     claims.append(Claim(
         "The maxima of the time-averaged distribution of grains with P_i > 3000 dyn lie at the "
         "bottom of the cylinder near the wall (figs. 4–5).",
@@ -148,13 +181,17 @@ def evaluate_claims(summaries: Sequence[dict[str, Any]]) -> list[Claim]:
         f"for the slower regimes: the peak of the smoothed map of P_i > 3000 dyn grains per frame "
         f"within {BOTTOM_MAX_ANGLE:g}° of the bottom and within D/8 = "
         f"{_num(WALL_MAX_FRACTION * (fast.get('drum_diameter') or 0), '.2g')} cm of the wall "
-        "(the fastest regime is listed, not judged)",
+        "(the fastest regime is listed, not judged)", "; ".join(flags),
     ))
 
     if len(runs) >= 2:
         frac = [s["pressure_fraction_above"].get("3000") for s in runs]
         known = all(f is not None for f in frac)
         ok = known and all(frac[-1] < f for f in frac[:-1])
+        flags = []
+        if known and _near(frac[-1], min(frac[:-1])):
+            flags.append(f"fastest {_num(100 * frac[-1], '.2f')} % vs "
+                         f"{_num(100 * min(frac[:-1]), '.2f')} %")
         claims.append(Claim(
             "Fewer grains feel high pressure at Ω = 19 rad/s than at 2 and 10 rad/s "
             "(fig. 6 vs figs. 4–5).",
@@ -162,11 +199,16 @@ def evaluate_claims(summaries: Sequence[dict[str, Any]]) -> list[Claim]:
             "; ".join(f"{_label(s)}: {_num(100 * f if f is not None else None, '.2f')} % of "
                       "grain-frames above 3000 dyn" for s, f in zip(runs, frac, strict=True)),
             "the fraction of grain-frames with P_i > 3000 dyn is smallest in the fastest regime",
+            "; ".join(flags),
         ))
 
     ratios = [s["pressure_ratio"] for s in runs]
     lo, hi = RATIO_P99_RANGE
     parts = [None if r.get("p99") is None else lo <= r["p99"] <= hi for r in ratios]
+    flags = []
+    for sm, r in zip(runs, ratios, strict=True):
+        if _near(r.get("p99"), lo) or _near(r.get("p99"), hi):
+            flags.append(f"{_label(sm)}: 99th percentile {_num(r['p99'])} vs [{lo:g}, {hi:g}]")
     claims.append(Claim(
         "Grains in force chains feel pressures up to ~100 times the local average P_i^(av) of "
         "non-chain grains within 4 R̄.",
@@ -175,7 +217,7 @@ def evaluate_claims(summaries: Sequence[dict[str, Any]]) -> list[Claim]:
                   f"{_num(r.get('p99'))}, max {_num(r.get('max'))}"
                   for s, r in zip(runs, ratios, strict=True)),
         f"in every regime the 99th percentile of P_i/P_i^(av) over chain grain-frames lies in "
-        f"[{lo:g}, {hi:g}] (within a factor 3 of 100)",
+        f"[{lo:g}, {hi:g}] (within a factor 3 of 100)", "; ".join(flags),
     ))
     return claims
 
@@ -254,7 +296,12 @@ def write_report(
                   ""]
     lines += ["## Claims", "", "| claim | verdict | measured | criterion |", "|---|---|---|---|"]
     for c in claims:
-        lines.append(f"| {c.claim} | **{c.verdict}** | {c.evidence} | {c.criterion} |")
+        verdict = f"**{c.verdict}**" + (" (borderline)" if c.borderline else "")
+        evidence = c.evidence + (f". Borderline: {c.borderline}" if c.borderline else "")
+        lines.append(f"| {c.claim} | {verdict} | {evidence} | {c.criterion} |")
+    lines += ["", f"*Borderline*: a deciding number lies within {100 * BORDERLINE:.0f} % of its "
+              "threshold (R² within 0.02, Spearman ρ within 0.05, a slope within 0.5 σ); the "
+              "verdict could flip with another seed or a longer run."]
     lines += ["", "## Measurements", ""] + _table(summaries)
     lines += ["", "Chain rule: P_i > "
               f"{summaries[0]['chain_rule']['threshold']:g} dyn, criterion "
