@@ -325,3 +325,30 @@ def test_files_that_cannot_be_analysed(tmp_path):
     with pytest.raises(RunFileError) as err:
         RunStatistics().compute(broken)
     assert "\n" not in str(err.value) and "broken.h5" in str(err.value)
+
+
+def test_analysis_works_without_taichi(tmp_path):
+    # Block the taichi import in a fresh interpreter: the whole analysis package, figures included,
+    # must import and run on a machine without Taichi.
+    import subprocess
+    import sys
+
+    path = write_run(tmp_path / "nt.h5", [row_frame()] * 3, np.full(5, 0.1))
+    code = (
+        "import sys; sys.modules['taichi'] = None\n"
+        "import tmill.analysis, tmill.analysis.figures, tmill.analysis.paper\n"
+        "from tmill.analysis.statistics import RunStatistics\n"
+        "from tmill.analysis.figures import figure2\n"
+        f"st = RunStatistics().compute({str(path)!r})\n"
+        "figure2([st])\n"
+        "assert 'taichi' not in [m for m in sys.modules if sys.modules[m] is not None]\n"
+        "print(st.summary()['chains_per_frame'])\n"
+    )
+    import os
+
+    root = Path(__file__).resolve().parents[1]
+    env = {**os.environ, "PYTHONPATH": str(root), "MPLBACKEND": "Agg"}
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=root,
+                         env=env, timeout=120)
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.strip() == "1.0"

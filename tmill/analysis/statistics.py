@@ -36,7 +36,7 @@ LEVELS = (2000.0, 3000.0, 5000.0, 10000.0)
 #: Thresholds (dyn) for the fraction of grain-frames above (summary ``pressure_fraction_above``).
 FRACTION_LEVELS = (1000.0, 2000.0, 3000.0, 5000.0)
 #: Log-spaced bin edges of the P_i / P_i^(av) histogram (dimensionless).
-RATIO_EDGES = np.logspace(-1, 3, 41)
+RATIO_EDGES = np.logspace(-1, 5, 61)
 
 __all__ = [
     "FRACTION_LEVELS", "LEVELS", "RunStatistics", "block_sem", "exponential_fit", "linear_fit",
