@@ -241,7 +241,12 @@ def _execute_locked(scene, out, overwrite, resume, progress, arch, threads, on_f
         if s.step < start:
             maybe_checkpoint()
 
+    from tmill.engine.guards import guard_operations
+
     sim.operations += [
+        # Run-time guards (issue 5, tmill/engine/guards.py): energy rising without input and
+        # grains escaping, every 1000 steps and at each frame step, before the frame is written.
+        *guard_operations(sim, frame_every=scene.frame_every, frame_start=start, frame_stop=total),
         # The first frame's torque average covers its own interval only.
         _op(At(start), lambda s: s.reset_torque_average(), "torque-reset"),
         _op(Every(scene.frame_every, start=start, stop=total), write_frame, "writer"),
