@@ -190,3 +190,285 @@ def incline(theta_deg: float, mu: float, radius: float = 0.1, g: float = 981.0,
     t_vec = np.array([-nrm[1], nrm[0]])
     slip = float(v2[0, :2] @ t_vec - radius * v2[0, 2])
     return InclineResult(acc, spin, abs(slip))
+
+
+# ----------------------------------------------------------------------------------------------
+# Many impacts in one scene (tmill accuracy): one compiled kernel per (scheme, dt, clamp)
+# ----------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Impact:
+    """One impact of a multi-impact scene (cgs).
+
+    ``kind`` "pair": disc a (radius ``r_a``) meets disc b (``r_b``) moving along x; "wall": disc a
+    falls onto the flat wall y = 0. ``g_n`` approach speed and ``g_t`` tangential surface speed at
+    touch (cm/s), both positive; ``phase`` ∈ [0, 1) is where inside a step the contact starts.
+    """
+
+    kind: str
+    r_a: float
+    r_b: float = 0.0
+    g_n: float = 10.0
+    g_t: float = 0.0
+    phase: float = 0.37
+
+
+@dataclass
+class ImpactResult:
+    """Measured outcome of one :class:`Impact`: e_n, ε_t = g_t'/g_t (NaN for g_t = 0), contact
+    time (s), maximal overlap (cm), Δω of disc a (rad/s) and the pair's effective mass (g)."""
+
+    impact: Impact
+    meff: float
+    restitution_n: float
+    restitution_t: float
+    contact_time: float
+    max_overlap: float
+    spin_change: float
+
+
+def _parabola_max(y0: float, y1: float, y2: float) -> float:
+    """Vertex value of the parabola through three equally spaced samples, y1 the largest."""
+    den = 2 * y1 - y0 - y2
+    return y1 + 0.125 * (y0 - y2) ** 2 / den if den > 0 else y1
+
+
+def _quadratic_root(s0: float, s1: float, s2: float) -> float:
+    """Where the parabola through (0, s0), (1, s1), (2, s2) crosses zero between 0 and 1 (s0 > 0
+    ≥ s1); falls back to linear interpolation when the parabola does not cross there."""
+    a = 0.5 * (s2 - 2 * s1 + s0)
+    b = s1 - s0 - a
+    lin = s0 / (s0 - s1) if s0 != s1 else 0.5
+    if abs(a) < 1e-14 * (abs(s0) + abs(s1)):
+        return lin
+    disc = b * b - 4 * a * s0
+    if disc < 0:
+        return lin
+    roots = [(-b - math.sqrt(disc)) / (2 * a), (-b + math.sqrt(disc)) / (2 * a)]
+    inside = [r for r in roots if -1e-9 <= r <= 1 + 1e-9]
+    return min(inside, key=lambda r: abs(r - lin)) if inside else lin
+
+
+def impacts(items: list[Impact], dt: float, scheme: str = "gear5", c0: float = 0.15,
+            clamp: bool = False, contact: dict[str, Any] | None = None, density: float = 2.5,
+            after_steps: int = 60) -> list[ImpactResult]:
+    """Run all ``items`` at once in one scene (no gravity) and measure each impact.
+
+    Every disc is placed so that, moving freely, it touches its partner (or the wall) exactly at
+    t = (3 + phase) dt with the contact normal along x (pairs) or y (wall) and the prescribed
+    relative velocity, so the impact geometry does not depend on dt. Pairs sit 2 cm apart and
+    wall discs 3 cm apart, far beyond any reach. The run ends ``after_steps`` steps (at least one
+    longest contact time) after the last contact ended, when Gear's higher orders have relaxed
+    (notes §5). The contact time is read from a quadratic through the samples around the sign
+    change of the overlap (of F_N when clamped), the maximal overlap from a parabola.
+    """
+    from tmill.engine.simulation import Simulation
+
+    contact = {"clamp_normal": clamp, **(contact or {})}
+    c = validate_section(SECTIONS["contact"], contact, "contact")
+    stiffness, gamma_n = c["stiffness"], c["gamma_n"]
+    walls_needed = any(it.kind == "wall" for it in items)
+    pos: list[list[float]] = []
+    vel: list[list[float]] = []
+    rad: list[float] = []
+    idx_a, idx_b, meffs, tcs, t_touch = [], [], [], [], []
+    n_wall = 0
+    n_pair = 0
+    for it in items:
+        tt = (3.0 + it.phase) * dt
+        if it.kind == "wall":
+            m = masses(np.array([it.r_a]), density, "disc")[0][0]
+            x0 = 3.0 * n_wall
+            n_wall += 1
+            # At touch: centre (x0, R), velocity (−g_t, −g_n): the engine's g_t = −v_x − Rω = g_t.
+            v = np.array([-it.g_t, -it.g_n])
+            p = np.array([x0, it.r_a]) - v * tt
+            idx_a.append(len(rad))
+            idx_b.append(-1)
+            pos.append(p.tolist())
+            vel.append(v.tolist())
+            rad.append(it.r_a)
+            meff = float(m)
+        elif it.kind == "pair":
+            ma, mb = masses(np.array([it.r_a, it.r_b]), density, "disc")[0]
+            y0 = (5.0 if walls_needed else 0.0) + 2.0 * n_pair
+            n_pair += 1
+            # Relative velocity of a to b at touch: +g_n along x (approach), −g_t along y so that
+            # (v_a − v_b)·t = g_t with t = (0, −1) for the normal n = −x̂.
+            w = np.array([it.g_n, -it.g_t])
+            va, vb = w * mb / (ma + mb), -w * ma / (ma + mb)
+            pa = np.array([-it.r_a, y0]) - va * tt
+            pb = np.array([it.r_b, y0]) - vb * tt
+            idx_a.append(len(rad))
+            idx_b.append(len(rad) + 1)
+            pos += [pa.tolist(), pb.tolist()]
+            vel += [va.tolist(), vb.tolist()]
+            rad += [it.r_a, it.r_b]
+            meff = float(ma * mb / (ma + mb))
+        else:
+            raise ValueError(f"unknown impact kind {it.kind!r}")
+        meffs.append(meff)
+        tcs.append(HeadOn(stiffness, gamma_n, meff, it.g_n).contact_time())
+        t_touch.append(tt)
+    walls = [{"point": [0.0, 0.0], "normal": [0.0, 1.0]}] if walls_needed else None
+    sc = _scene({"positions": pos, "radii": rad, "velocities": vel, "density": density},
+                dt, scheme, c0, contact, walls)
+    sim = Simulation(sc)
+    ia = np.array(idx_a)
+    ib = np.array(idx_b)
+    pair = ib >= 0
+    ibp = np.where(pair, ib, 0)
+    meff_a = np.array(meffs)
+    ra = np.array([it.r_a for it in items])
+    rb = np.array([it.r_b if it.kind == "pair" else 0.0 for it in items])
+    n_total = int((max(t_touch) + 1.2 * max(tcs)) / dt) + max(after_steps, int(max(tcs) / dt)) + 2
+    sig_hist = np.empty((n_total, len(items)))
+    xi_hist = np.empty((n_total, len(items)))
+    d_hist = np.empty((n_total, len(items), 2))
+    for k in range(n_total):
+        sim.run(steps=1)
+        x, v = sim.kinematics()
+        d = x[ia, :2] - np.where(pair[:, None], x[ibp, :2], 0.0)
+        dist = np.hypot(d[:, 0], d[:, 1])
+        nrm = np.where(pair[:, None], d / dist[:, None], np.array([[0.0, 1.0]]))
+        xi = np.where(pair, ra + rb - dist, ra - x[ia, 1])
+        dv = v[ia, :2] - np.where(pair[:, None], v[ibp, :2], 0.0)
+        vn = np.sum(dv * nrm, axis=1)
+        xi_hist[k] = xi
+        d_hist[k] = d
+        sig_hist[k] = stiffness * xi - meff_a * gamma_n * vn if clamp else xi
+    x, v = sim.kinematics()
+    sim.close()
+    t = dt * (1 + np.arange(n_total))
+    out = []
+    for q, it in enumerate(items):
+        ov, sig = xi_hist[:, q], sig_hist[:, q]
+        km = int(np.argmax(ov))
+        xmax = _parabola_max(ov[km - 1], ov[km], ov[km + 1]) if 0 < km < n_total - 1 else ov[km]
+        ends = np.flatnonzero((sig[km:-2] > 0) & (sig[km + 1:-1] <= 0))
+        if ends.size:
+            e = km + int(ends[0])
+            frac = _quadratic_root(sig[e], sig[e + 1], sig[e + 2])
+            t_end = t[e] + dt * frac
+            # The normal at release: a pair with tangential speed keeps turning in free flight,
+            # and projecting the final velocities on a later normal would mix g_n into g_t.
+            d_end = d_hist[e, q] + frac * (d_hist[e + 1, q] - d_hist[e, q])
+        else:
+            t_end = float("nan")
+            d_end = d_hist[-1, q]
+        a = ia[q]
+        if pair[q]:
+            b = ib[q]
+            nrm = d_end / np.hypot(*d_end)
+            tang = np.array([-nrm[1], nrm[0]])
+            dv = v[a, :2] - v[b, :2]
+            gt_after = float(dv @ tang - (it.r_a * v[a, 2] + it.r_b * v[b, 2]))
+            en = float(dv @ nrm) / it.g_n
+        else:
+            gt_after = float(-v[a, 0] - it.r_a * v[a, 2])
+            en = float(v[a, 1]) / it.g_n
+        et = gt_after / it.g_t if it.g_t != 0.0 else float("nan")
+        out.append(ImpactResult(it, float(meff_a[q]), en, et, t_end - t_touch[q], float(xmax),
+                                float(v[a, 2])))
+    return out
+
+
+@dataclass
+class InclinePairResult:
+    """Disc rolling (``roll``) and disc sliding (``slide``) on two inclines of one scene."""
+
+    roll: InclineResult
+    slide: InclineResult
+
+
+def inclines(theta_roll: float = 10.0, theta_slide: float = 30.0, mu: float = 0.1,
+             radius: float = 0.1, g: float = 981.0, duration: float = 0.02, dt: float = 2e-6,
+             scheme: str = "gear5", c0: float = 0.15) -> InclinePairResult:
+    """Both incline regimes (notes §4) in one scene: tan θ_roll < 3μ < tan θ_slide.
+
+    Two walls, each with its disc released from rest at the equilibrium overlap; the second wall
+    and disc are placed ~5 cm away along the direction that keeps each disc on the inner side of
+    the other disc's wall, so neither disc ever touches the other wall.
+    """
+    from tmill.engine.simulation import Simulation
+
+    if not math.tan(math.radians(theta_roll)) < 3 * mu < math.tan(math.radians(theta_slide)):
+        raise ValueError("need tan θ_roll < 3μ < tan θ_slide")
+    m, _ = masses(np.array([radius]), 2.5, "disc")
+    walls, pos, frames = [], [], []
+    ths = [math.radians(theta_roll), math.radians(theta_slide)]
+    nr = [np.array([-math.sin(th), math.cos(th)]) for th in ths]
+    # Foot of the second wall: along n_roll − n_slide, where it is above wall 1 and wall 1's disc
+    # is above wall 2, both by ≥ 5 cm.
+    u = nr[0] - nr[1]
+    s = 5.0 / float(u @ nr[0])
+    feet = [np.zeros(2), s * u]
+    for th, nrm, foot in zip(ths, nr, feet, strict=True):
+        xi_eq = float(m[0]) * g * math.cos(th) / 8e6
+        pos.append((foot + (radius - xi_eq) * nrm).tolist())
+        walls.append({"point": foot.tolist(), "normal": nrm.tolist()})
+        frames.append((nrm, np.array([-math.cos(th), -math.sin(th)])))
+    sc = _scene({"positions": pos, "radii": [radius, radius], "allow_overlap": True},
+                dt, scheme, c0, {"mu": mu}, walls, g=g, engine={"steps_per_call": 5000})
+    sim = Simulation(sc)
+    n1 = int(0.25 * duration / dt)
+    n2 = int(duration / dt)
+    sim.run(steps=n1)
+    _x, v1 = sim.kinematics()
+    sim.run(steps=n2 - n1)
+    _x, v2 = sim.kinematics()
+    sim.close()
+    span = (n2 - n1) * dt
+    res = []
+    for q, (nrm, down) in enumerate(frames):
+        acc = float((v2[q, :2] - v1[q, :2]) @ down) / span
+        spin = abs(float(v2[q, 2] - v1[q, 2])) / span
+        t_vec = np.array([-nrm[1], nrm[0]])
+        slip = float(v2[q, :2] @ t_vec - radius * v2[q, 2])
+        res.append(InclineResult(acc, spin, abs(slip)))
+    return InclinePairResult(res[0], res[1])
+
+
+BOX = [{"point": [-1.0, 0.0], "normal": [1.0, 0.0]}, {"point": [1.0, 0.0], "normal": [-1.0, 0.0]},
+       {"point": [0.0, -1.0], "normal": [0.0, 1.0]}, {"point": [0.0, 1.0], "normal": [0.0, -1.0]}]
+
+
+@dataclass
+class DriftResult:
+    """Energy of a conservative gas: ``energy`` (S,) erg sampled at ``steps`` (S,); ``drift``
+    the least-squares slope of (E − E₀)/E₀ per 10⁵ steps; ``max_error`` max |E − E₀|/E₀."""
+
+    steps: np.ndarray
+    energy: np.ndarray
+    drift: float
+    max_error: float
+
+
+def conservative_gas(dt: float, scheme: str = "gear5", c0: float = 0.15, n: int = 40,
+                     steps: int = 100_000, samples: int = 50, radius: tuple = (0.05, 0.11),
+                     speed: float = 10.0, seed: int = 5) -> DriftResult:
+    """``n`` discs in a 2 cm box, μ = 0, no damping (energy is conserved exactly by the law):
+    total energy (kinetic + elastic) sampled ``samples`` times over ``steps`` steps."""
+    from tmill.engine.simulation import Simulation
+
+    ins = load_scene({"grains": {"count": n, "radius": list(radius), "seed": seed,
+                                 "region": [-1, -1, 1, 1]}})
+    vel = np.random.default_rng(seed).normal(0.0, speed, (n, 2))
+    data = {"name": "conservative-gas",
+            "grains": {"positions": ins.position.tolist(), "radii": ins.radius.tolist(),
+                       "velocities": vel.tolist()},
+            "contact": {"gamma_n": 0.0, "gamma_t": 0.0, "mu": 0.0}, "gravity": {"g": 0.0},
+            "walls": BOX, "integrator": {"dt": dt, "scheme": scheme, "gear_c0": c0},
+            "run": {**_NO_RUN, "frame_interval": dt}, "engine": {"steps_per_call": 5000}}
+    sim = Simulation(load_scene(data))
+    at = np.linspace(0, steps, samples + 1).astype(int)
+    e = [sim.energies()["total"]]
+    for a, b in zip(at[:-1], at[1:], strict=True):
+        sim.run(steps=int(b - a))
+        e.append(sim.energies()["total"])
+    sim.close()
+    energy = np.array(e)
+    rel = (energy - energy[0]) / energy[0]
+    slope = float(np.polyfit(at.astype(float), rel, 1)[0]) * 1e5
+    return DriftResult(at, energy, slope, float(np.abs(rel).max()))
