@@ -55,7 +55,7 @@ def test_deck_carries_the_scene_numbers():
                 "reset_timestep 1"):
         assert cmd in deck, cmd
     skin = float(next(c for c in deck if c.startswith("neighbor ")).split()[1])
-    assert skin == pytest.approx(0.2 * sc.radius.min()) and "bin" in deck[deck.index(
+    assert skin == pytest.approx(0.8 * sc.radius.min()) and "bin" in deck[deck.index(
         next(c for c in deck if c.startswith("neighbor ")))]
     # The schedule: the drum rests while settling, then turns at Ω = 10 rad/s.
     runs = [int(c.split()[1]) for c in deck if c.startswith("run ")]

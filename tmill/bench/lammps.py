@@ -54,9 +54,9 @@ INSTALL_HINT = ("LAMMPS not found: install it with 'apt-get install lammps' (Deb
                 "lammps', or point TMILL_LMP at an lmp binary")
 DECK_NAME = "in.tmill"
 DATA_NAME = "tmill.data"
-#: Default neighbour skin for LAMMPS (cm) when none is given: tuned on the paper's drum
-#: (benchmarks/lammps_compare.py --tune-skin); see docs/lammps.md.
-DEFAULT_SKIN_FRACTION = 0.2  # × smallest radius
+#: Default LAMMPS neighbour skin, × the smallest radius: the middle of the range that the skin
+#: scan of benchmarks/lammps_compare.py found fastest on the paper's drum (0.4–1.6); docs/lammps.md.
+DEFAULT_SKIN_FRACTION = 0.8
 
 
 @dataclass(frozen=True)

@@ -32,7 +32,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--frame", type=int, default=None, metavar="K",
                    help="frame index in the run file (negative counts from the end)")
     p.add_argument("--skin", type=float, default=None, metavar="CM",
-                   help="LAMMPS neighbour skin (default 0.2 × smallest radius)")
+                   help="LAMMPS neighbour skin (default 0.8 × smallest radius)")
     p.add_argument("--dump-every", type=int, default=0, metavar="N",
                    help="also dump id x y vx vy omegaz every N steps to traj.dump")
     p.add_argument("--overwrite", action="store_true", help="replace existing deck files")
