@@ -1,0 +1,73 @@
+"""``tmill sweep STUDY.toml``: run a parameter study on Dask distributed.
+
+    tmill sweep STUDY.toml [--out DIR] [--workers N] [--scheduler ADDRESS] [--threads T]
+                           [--no-plots] [--dry-run] [--quiet]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "sweep", help="run a parameter study (a study file) on Dask distributed",
+        description="Expand a study file into runs of its base scene, run them on a local Dask "
+        "cluster (or an existing one with --scheduler), analyse and classify each run, and "
+        "write DIR/results.csv, DIR/runs/<id>.h5 and DIR/plots/. Re-running the same command "
+        "skips complete runs and resumes or restarts the others.",
+    )
+    p.add_argument("study", metavar="STUDY.toml", help="study file (docs/studies.md)")
+    p.add_argument("--out", metavar="DIR", help="output folder (default: sweeps/<study name>)")
+    p.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="worker processes of the local cluster (default: one per run to do, at "
+                   "most the number of CPUs)")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="use the existing Dask cluster at ADDRESS (e.g. tcp://10.0.0.5:8786) "
+                   "instead of a local one; DIR must be on a file system its workers share")
+    p.add_argument("--threads", type=int, default=1, metavar="T",
+                   help="Taichi CPU threads per run (default 1)")
+    p.add_argument("--no-plots", action="store_true", help="do not draw DIR/plots/")
+    p.add_argument("--dry-run", action="store_true",
+                   help="list the runs and what a sweep would do with each, run nothing")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+    p.set_defaults(func=main)
+
+
+def main(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from tmill.errors import TmillError
+    from tmill.studies import dask_runner
+    from tmill.studies.study import load_study
+
+    if args.workers is not None and args.workers < 1:
+        raise TmillError("--workers: must be at least 1")
+    if args.threads is not None and args.threads < 1:
+        raise TmillError("--threads: must be at least 1")
+    if args.workers is not None and args.scheduler:
+        raise TmillError("--workers sizes the local cluster; drop it with --scheduler")
+    study = load_study(args.study)
+    out = Path(args.out) if args.out else dask_runner.default_out(study)
+    if args.dry_run:
+        runs_dir = out / "runs"
+        for spec in study.runs:
+            action, _, note = dask_runner.plan_run(spec, runs_dir)
+            varied = ", ".join(f"{k}={v}" for k, v in spec.varied.items())
+            print(f"{spec.id}  {action:<8} {varied}" + (f"  ({note})" if note else ""))
+        print(f"{len(study.runs)} runs → {out}")
+        return 0
+    try:
+        results = dask_runner.run_study(study, out=out, workers=args.workers,
+                                        scheduler=args.scheduler, threads=args.threads,
+                                        plots=not args.no_plots, progress=not args.quiet)
+    except dask_runner.StudyInterrupted as exc:
+        print(f"tmill sweep: {exc}", file=sys.stderr)
+        return 130
+    if results.failed:
+        if not args.quiet:
+            print(f"tmill sweep: {len(results.failed)} of {len(results.rows)} runs failed; "
+                  f"their errors are in {results.csv}", file=sys.stderr)
+        return 1
+    return 0
