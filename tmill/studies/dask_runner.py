@@ -89,22 +89,22 @@ def analyse_run(path: str | os.PathLike) -> dict[str, Any]:
     return _json_ready({"summary": summary, "regime": metrics})
 
 
-def _progress_hook(run: str, total_steps: int) -> Callable[[Any], None] | None:
-    try:
+def _emit(run: str, fraction: float, state: str = "running") -> None:
+    """Tell the client (through Dask's event log) how far a run is; silent outside a worker."""
+    with contextlib.suppress(Exception):
         from distributed import get_worker
 
-        worker = get_worker()
-    except (ImportError, ValueError):
-        return None
-    last = [0.0]
+        get_worker().log_event(PROGRESS_TOPIC, {"id": run, "fraction": fraction, "state": state})
+
+
+def _progress_hook(run: str, total_steps: int) -> Callable[[Any], None]:
+    last = [time.monotonic()]
 
     def hook(frame: Any) -> None:
         now = time.monotonic()
-        if now - last[0] < PROGRESS_INTERVAL:
-            return
-        last[0] = now
-        with contextlib.suppress(Exception):
-            worker.log_event(PROGRESS_TOPIC, {"id": run, "fraction": frame.step / total_steps})
+        if now - last[0] >= PROGRESS_INTERVAL:
+            last[0] = now
+            _emit(run, frame.step / max(total_steps, 1))
 
     return hook
 
@@ -153,6 +153,7 @@ def run_task(task: dict[str, Any]) -> dict[str, Any]:
     os.environ.setdefault("ENABLE_TAICHI_HEADER_PRINT", "0")
     os.environ.setdefault("TI_ENABLE_PYBUF", "0")
     t0 = time.perf_counter()
+    _emit(task["id"], 0.0, "started")
     h5 = Path(task["run_file"])
     result: dict[str, Any] = {"id": task["id"], "status": "failed", "action": task["action"],
                               "run_file": str(h5), "summary": None, "regime": None,
@@ -594,16 +595,18 @@ def _execute(tasks, rows, n, scheduler, client, report, skipped, total, save, re
     running: dict[str, float] = {}
     lock = threading.Lock()
 
-    def on_event(event: Any) -> None:
+    ids = {t["id"] for t in tasks}
+
+    def on_event(event: Any) -> None:  # runs in the client's event-loop thread
         _, msg = event
-        if isinstance(msg, dict) and msg.get("id") in running:
+        if isinstance(msg, dict) and msg.get("id") in ids and msg["id"] not in finished_ids:
             with lock:
                 running[msg["id"]] = float(msg.get("fraction", 0.0))
 
     t0 = time.perf_counter()
     done = skipped
     durations: list[float] = []
-    last_poll = -math.inf
+    finished_ids: set[str] = set()
     with connect(n, scheduler, client) as (c, where):
         report.message(f"running {len(tasks)} run{'s' * (len(tasks) != 1)} on {where}")
         with contextlib.suppress(Exception):
@@ -623,7 +626,9 @@ def _execute(tasks, rows, n, scheduler, client, report, skipped, total, save, re
                 for f in finished:
                     t = pending.pop(f)
                     row = rows[t["id"]]
-                    running.pop(t["id"], None)
+                    with lock:
+                        finished_ids.add(t["id"])
+                        running.pop(t["id"], None)
                     if f.status == "finished":
                         res = f.result()
                         fill_row(row, res["summary"], res["regime"])
@@ -642,14 +647,6 @@ def _execute(tasks, rows, n, scheduler, client, report, skipped, total, save, re
                     report.finished(done, total, row)
                 if not pending:
                     break
-                now = time.perf_counter()
-                if now - last_poll >= 1.0:
-                    last_poll = now
-                    busy = _processing_keys(c)
-                    with lock:
-                        for f, t in pending.items():
-                            if f.key in busy and t["id"] not in running:
-                                running[t["id"]] = 0.0
                 with lock:
                     live = dict(running)
                 for rid in live:
@@ -669,11 +666,3 @@ def _execute(tasks, rows, n, scheduler, client, report, skipped, total, save, re
                 c.cancel(list(pending), force=True)
             results.rows = ordered()
             raise StudyInterrupted(results) from None
-
-
-def _processing_keys(client: Any) -> set:
-    """Keys of the tasks the workers are processing now (empty if the scheduler cannot say)."""
-    try:
-        return {k for ks in client.processing().values() for k in ks}
-    except Exception:
-        return set()
