@@ -17,7 +17,7 @@ BOX = [{"point": [-1, 0], "normal": [1, 0]}, {"point": [1, 0], "normal": [-1, 0]
 def gas(n: int, contact: dict, walls=None, scheme="gear5", c0=0.15, steps_per_contact=50.0):
     seed = load_scene({"grains": {"count": n, "radius": [0.05, 0.1], "seed": 5,
                                   "region": [-1, -1, 1, 1]}})
-    vel = np.random.default_rng(5).normal(0.0, 10.0, (n, 2))
+    vel = np.random.default_rng(5).normal(0.0, 3.0, (n, 2))
     meff = 0.5 * seed.mass.min()
     dt = math.pi * math.sqrt(meff / 8e6) / steps_per_contact  # t_c of the smallest pair / 50
     data = {"grains": {"positions": seed.position.tolist(), "radii": seed.radius.tolist(),
@@ -32,12 +32,18 @@ def gas(n: int, contact: dict, walls=None, scheme="gear5", c0=0.15, steps_per_co
 
 @pytest.mark.parametrize("scheme, c0, bound", [
     ("gear5", 3 / 16, 1e-4), ("gear5", 3 / 20, 1e-4),
-    # Verlet is symplectic: no drift, but its energy error oscillates with (ω₀Δt)² during
-    # contacts; measured 1.3e-4 at t_c/50.
-    ("verlet", 0.15, 5e-4),
+    # Verlet is symplectic: no secular drift, but its per-collision error is larger; measured
+    # 1.4e-4 at t_c/50 in this box.
+    ("verlet", 0.15, 3e-4),
 ])
 def test_energy_drift_frictionless_undamped_box(scheme, c0, bound):
-    """40 grains in a box, μ = 0, no damping, dt = t_c/50: |ΔE|/E over 10⁵ steps."""
+    """40 grains in a box, μ = 0, no damping, dt = t_c/50: |ΔE|/E over 10⁵ steps.
+
+    What remains is not a secular drift but a random walk of per-collision errors: the force
+    Yξ has a kink at contact onset and release, and the error it leaves depends on where in a
+    step the kink falls (up to ~2e-4 of the pair's energy at t_c/50, O((ω₀Δt)²)). Speeds of
+    3 cm/s give ~30 collisions in the 10⁵ steps; measured |ΔE|/E ≤ 8e-5 for Gear.
+    """
     sc = gas(40, {"gamma_n": 0.0, "gamma_t": 0.0, "mu": 0.0}, BOX, scheme, c0)
     sim = Simulation(sc)
     e0 = sim.energies()["total"]

@@ -27,6 +27,20 @@ def test_head_on_collision(clamp, radii, v0):
     assert r.momentum_error < 1e-12  # pair forces are equal and opposite: round-off only
 
 
+def test_head_on_restitution_at_arbitrary_step_phases():
+    """dt = t_c/50 exactly makes contact onset and release fall at the same phase of a step, and
+    their errors cancel (the test above). At other dt the paper's unclamped dashpot force jumps
+    by m_eff γ_N v at both ends of a contact and the error is first order, O(γ_N Δt), with a
+    sign that depends on the phase: measured over 16 phases at t_c/50: mean 1.5e-4, rms 5e-4,
+    max 9e-4; at t_c/100: mean 1.0e-4, max 4.4e-4. The bounds are those figures with a margin."""
+    errs = []
+    for phase in (0.125, 0.375, 0.625, 0.875):
+        r = cases.head_on(steps_per_contact=50 + phase)
+        errs.append(r.restitution / r.exact.restitution() - 1)
+    assert max(map(abs, errs)) < 1.5e-3
+    assert abs(sum(errs) / len(errs)) < 6e-4
+
+
 def test_head_on_restitution_does_not_depend_on_speed():
     slow = cases.head_on(v0=0.1, steps_per_contact=50)
     fast = cases.head_on(v0=50.0, steps_per_contact=50)

@@ -24,14 +24,26 @@ def init(arch: str = "cpu", threads: int | None = None, debug: bool = False) -> 
         raise TmillError(f"--arch: unknown arch {arch!r}; choose one of {', '.join(ARCHES)}")
     want = (arch, threads, debug)
     if _state.get("config") is not None:
-        if _state["config"] != want:
-            raise TmillError(f"Taichi is already initialised with {_state['config']}; start a new "
-                             "process to use another arch or thread count")
+        # The thread count only sizes the CPU thread pool, which the serial small-N engine does
+        # not use: a second request for another count keeps the first. The arch must match.
+        if _state["config"][0] != arch:
+            raise TmillError(f"Taichi is already initialised for {_state['config'][0]}; start a "
+                             f"new process to use --arch {arch}")
         return
     import taichi as ti
 
+    if ti.lang.impl.get_runtime().prog is not None:
+        # Initialised by someone else in this process (a notebook, another library): a second
+        # ti.init would destroy their fields, so adopt it if it is usable, else refuse.
+        cfg = ti.lang.impl.current_cfg()
+        if cfg.default_fp != ti.f64:
+            raise TmillError("Taichi was initialised elsewhere without default_fp=ti.f64; tmill "
+                             "needs f64 (call ti.init(default_fp=ti.f64) or let tmill do it)")
+        _state["config"] = want
+        return
     kwargs: dict[str, object] = dict(
         arch=getattr(ti, arch), default_fp=ti.f64, default_ip=ti.i32, offline_cache=True,
+        fast_math=False,
         debug=debug, log_level=ti.WARN,
     )
     cache = os.environ.get("TMILL_TAICHI_CACHE")

@@ -3,7 +3,8 @@
 One step, in this fixed order: predict every grain → if some grain moved more than 0.45 × skin
 since the last build, rebuild the Verlet list at the predicted positions → forces (grain pairs,
 drum, straight walls, gravity) → correct every grain → guards (NaN; overlaps are checked where
-they are computed). ``advance`` runs K such steps in one serial kernel call: at N ≲ 10⁴ on a CPU
+they are computed). Inside one call the corrector of a step and the predictor of the next run in
+one pass over the grains. ``advance`` runs K such steps in one serial kernel call: at N ≲ 10⁴ on a CPU
 the ~20 µs launch cost of a kernel would otherwise dominate, and a serial loop makes the force
 summation order, hence the result, bitwise reproducible.
 
@@ -49,12 +50,12 @@ class Kernels:
             return ti.Vector([q[0, i][0], q[0, i][1]])
 
         @ti.func
-        def flag_overlap(step, i, ratio):
-            if ratio > guard and st.fault[None] == 0:
+        def flag_overlap(step, i, overlap, rmin):
+            if overlap > guard * rmin and st.fault[None] == 0:
                 st.fault[None] = FAULT_OVERLAP
                 st.fault_step[None] = step
                 st.fault_grain[None] = i
-                st.fault_value[None] = ratio
+                st.fault_value[None] = overlap / rmin
 
         @ti.func
         def record(i, j, fn, ft):
@@ -79,7 +80,7 @@ class Kernels:
             f = fn * nrm + ft * t
             st.force[i] += ti.Vector([f[0], f[1], -ri * ft])
             st.pressure[i] += fn
-            flag_overlap(step, i, xi / ri)
+            flag_overlap(step, i, xi, ri)
             if ti.static(rec):
                 record(i, code, fn, ft)
             return ft, pn, pt
@@ -104,6 +105,10 @@ class Kernels:
                 vi = velocity(i)
                 ri = radius[i]
                 mi = mass[i]
+                # Grain i's own sums stay in registers; they start from what earlier grains'
+                # lists already added, so the summation order (and result) is unchanged.
+                fi = st.force[i]
+                pi = st.pressure[i]
                 for s in range(st.nb_start[i], st.nb_start[i + 1]):
                     j = st.nb_list[s]
                     d = xi - pos(j)
@@ -116,7 +121,7 @@ class Kernels:
                         # pushes the pair apart deterministically.
                         nrm = ti.Vector([1.0, 0.0])
                         if dist > tiny * rsum:
-                            nrm = d / dist
+                            nrm = d * (1.0 / dist)
                         overlap = rsum - dist
                         vj = velocity(j)
                         mj = mass[j]
@@ -129,20 +134,27 @@ class Kernels:
                             gt = dv.dot(t) - (ri * vi[2] + rj * vj[2])
                         fn, ft, pn, pt = law(overlap, vn, gt, meff)
                         f = fn * nrm + ft * t
-                        st.force[i] += ti.Vector([f[0], f[1], -ri * ft])
+                        fi += ti.Vector([f[0], f[1], -ri * ft])
                         st.force[j] += ti.Vector([-f[0], -f[1], -rj * ft])
-                        st.pressure[i] += fn
+                        pi += fn
                         st.pressure[j] += fn
                         if ti.static(track):
                             power_n += pn
                             power_t += pt
-                        flag_overlap(step, i, overlap / ti.min(ri, rj))
+                        flag_overlap(step, i, overlap, ti.min(ri, rj))
                         if ti.static(rec):
-                            record(i, j, fn, ft)
+                            # F_N and F_T are symmetric under i ↔ j (n and t both flip), so
+                            # the pair can be stored as (min, max) as the file format promises.
+                            record(ti.min(i, j), ti.max(i, j), fn, ft)
+                st.force[i] = fi
+                st.pressure[i] = pi
                 if ti.static(has_drum):
-                    r = xi.norm()
-                    overlap = ri + r - drum_r
-                    if overlap > 0.0:
+                    r2 = xi.dot(xi)
+                    reach = drum_r - ri
+                    # Only grains touching the wall pay for the square root.
+                    if r2 > reach * reach:
+                        r = ti.sqrt(r2)
+                        overlap = ri + r - drum_r
                         nrm = ti.Vector([0.0, 1.0])
                         if r > tiny * drum_r:
                             nrm = -xi / r
@@ -167,7 +179,20 @@ class Kernels:
             return torque, power_n, power_t
 
         @ti.func
-        def accelerate_and_correct(step):
+        def predict_all():
+            maxd2 = 0.0
+            for i in range(n):
+                predict(i)
+                maxd2 = ti.max(maxd2, displacement2(i))
+            return maxd2
+
+        @ti.func
+        def correct_all(step, then_predict: ti.template()):
+            """Correct every grain; with ``then_predict`` also predict its next step while its
+            state is in registers (one pass over memory instead of two; same arithmetic, so
+            bitwise the same as separate loops). Returns the largest squared displacement
+            since the last list build (of the predicted positions)."""
+            maxd2 = 0.0
             for i in range(n):
                 f = st.force[i]
                 a = ti.Vector([f[0] * st.inv_mass[i], f[1] * st.inv_mass[i],
@@ -182,33 +207,35 @@ class Kernels:
                     st.fault[None] = FAULT_NAN
                     st.fault_step[None] = step
                     st.fault_grain[None] = i
-
-        @ti.func
-        def one_step(step, omega):
-            maxd2 = 0.0
-            for i in range(n):
-                predict(i)
-                maxd2 = ti.max(maxd2, displacement2(i))
-            if maxd2 > rebuild_d2:
-                rebuild()
-            torque, power_n, power_t = forces(step, omega, False)
-            st.torque_sum[None] += torque
-            st.torque_steps[None] += 1
-            st.work[None] += torque * omega * dt
-            if ti.static(track):
-                st.diss_n[None] += power_n * dt
-                st.diss_t[None] += power_t * dt
-            accelerate_and_correct(step)
+                if ti.static(then_predict):
+                    predict(i)
+                    maxd2 = ti.max(maxd2, displacement2(i))
+            return maxd2
 
         @ti.kernel
         def advance(nsteps: ti.i32, omega: ti.f64, step0: ti.i64) -> ti.i32:
-            done = 0
             ti.loop_config(serialize=True)
-            for s in range(nsteps):
-                if st.fault[None] == 0:
-                    one_step(step0 + s, omega)
-                    done += 1
-            return done
+            for _ in range(1):
+                st.steps_done[None] = 0
+                maxd2 = predict_all()
+                for s in range(nsteps):
+                    if st.fault[None] == 0:
+                        step = step0 + s
+                        if maxd2 > rebuild_d2:
+                            rebuild()
+                        torque, power_n, power_t = forces(step, omega, False)
+                        st.torque_sum[None] += torque
+                        st.torque_steps[None] += 1
+                        st.work[None] += torque * omega * dt
+                        if ti.static(track):
+                            st.diss_n[None] += power_n * dt
+                            st.diss_t[None] += power_t * dt
+                        if s < nsteps - 1:
+                            maxd2 = correct_all(step, True)
+                        else:
+                            correct_all(step, False)
+                        st.steps_done[None] += 1
+            return st.steps_done[None]
 
         @ti.kernel
         def measure(omega: ti.f64, step: ti.i64):

@@ -1,7 +1,7 @@
 """Cell binning (two-pass counting sort) and the half Verlet list, as Taichi functions.
 
-The list holds, for each grain i, the partners j > i with |r_i − r_j| < R_i + R_j + skin at the
-time of the build (positions saved in ``x_ref``). It stays exact while no grain has moved more
+The list holds each pair (i, j) with |r_i − r_j| < R_i + R_j + skin at the time of the build
+(positions saved in ``x_ref``) exactly once, under one of its two grains (half stencil). It stays exact while no grain has moved more
 than skin/2 since then; the kernels check that after every prediction and rebuild when needed.
 Builds are serial and scan cells in a fixed order, so the list — and with it the order of force
 summation — is a deterministic function of ``x_ref``.
@@ -13,6 +13,9 @@ import taichi as ti
 
 from tmill.engine.spec import Spec
 from tmill.engine.state import FAULT_CAPACITY, State
+
+
+HALF_STENCIL = ((0, 0), (1, -1), (1, 0), (1, 1), (0, 1))
 
 
 def make_neighbours(spec: Spec, st: State):
@@ -58,12 +61,16 @@ def make_neighbours(spec: Spec, st: State):
             xi = st.x_ref[i]
             ri = radius[i]
             cx, cy = cell_of(xi)
-            for gx in range(ti.max(cx - 1, 0), ti.min(cx + 2, ncx)):
-                for gy in range(ti.max(cy - 1, 0), ti.min(cy + 2, ncy)):
+            # Half stencil: own cell (partners j > i) and four forward cells (all partners), so
+            # each pair is listed once and found with half the distance tests of a full scan.
+            for o in ti.static(range(5)):
+                dx, dy = ti.static(HALF_STENCIL[o])
+                gx, gy = cx + dx, cy + dy
+                if 0 <= gx < ncx and 0 <= gy < ncy:
                     c = gx * ncy + gy
                     for s in range(st.cell_start[c], st.cell_start[c + 1]):
                         j = st.cell_grains[s]
-                        if j > i:
+                        if ti.static(o > 0) or j > i:
                             cut = ri + radius[j] + skin
                             d = xi - st.x_ref[j]
                             if d.dot(d) < cut * cut:

@@ -109,6 +109,9 @@ class Simulation:
             raise ValueError("give exactly one of steps= or time=")
         if steps is None:
             steps = int(round(time / self.scene.dt))
+        if int(steps) != steps:
+            raise ValueError(f"steps must be a whole number, got {steps!r}")
+        steps = int(steps)
         if steps < 0:
             raise ValueError("steps must be ≥ 0")
         self.run_until(self.step + steps)
@@ -183,7 +186,7 @@ class Simulation:
         start = self._st.nb_start.to_numpy()
         nb = self._st.nb_list.to_numpy()[: start[-1]]
         i = np.repeat(np.arange(self.scene.n), np.diff(start))
-        return np.stack([i, nb], axis=1)
+        return np.stack([np.minimum(i, nb), np.maximum(i, nb)], axis=1)
 
     def _measure(self) -> None:
         self._k.measure(self.drum_omega, self.step)

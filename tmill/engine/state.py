@@ -57,6 +57,7 @@ class State:
         self.c_ft = place(ti.field(f64), m)
         # Scalars: counters, accumulators and the fault record.
         self.n_contacts = ti.field(i32)
+        self.steps_done = ti.field(i32)
         self.rebuilds = ti.field(i32)
         self.fault = ti.field(i32)
         self.fault_step = ti.field(ti.i64)
@@ -67,7 +68,7 @@ class State:
         self.work = ti.field(f64)  # erg, work of the drum on the grains
         self.diss_n = ti.field(f64)  # erg, dissipated by the normal dashpot
         self.diss_t = ti.field(f64)  # erg, dissipated by tangential friction
-        for s in (self.n_contacts, self.rebuilds, self.fault, self.fault_step, self.fault_grain,
+        for s in (self.n_contacts, self.steps_done, self.rebuilds, self.fault, self.fault_step, self.fault_grain,
                   self.fault_value, self.torque_sum, self.torque_steps, self.work, self.diss_n,
                   self.diss_t):
             fb.place(s)
