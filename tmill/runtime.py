@@ -30,6 +30,11 @@ def init(arch: str = "cpu", threads: int | None = None, debug: bool = False) -> 
             raise TmillError(f"Taichi is already initialised for {_state['config'][0]}; start a "
                              f"new process to use --arch {arch}")
         return
+    # Before Taichi's first import: no banner on stdout, and no Python print buffer (Taichi turns
+    # it on when stdout is not a terminal and then syncs it after every kernel call).
+    os.environ.setdefault("ENABLE_TAICHI_HEADER_PRINT", "0")
+    os.environ.setdefault("TI_ENABLE_PYBUF", "0")
+    os.environ.setdefault("TI_LOG_LEVEL", "warn")
     import taichi as ti
 
     if ti.lang.impl.get_runtime().prog is not None:
@@ -44,7 +49,7 @@ def init(arch: str = "cpu", threads: int | None = None, debug: bool = False) -> 
     kwargs: dict[str, object] = dict(
         arch=getattr(ti, arch), default_fp=ti.f64, default_ip=ti.i32, offline_cache=True,
         fast_math=False,
-        debug=debug, log_level=ti.WARN,
+        debug=debug,
     )
     cache = os.environ.get("TMILL_TAICHI_CACHE")
     if cache:

@@ -26,6 +26,7 @@ class BenchResult:
     diameter: float
     us_per_step: float  # median over repeats
     us_per_step_min: float
+    cpu_us_per_step: float  # median process CPU time: robust to other jobs on a shared machine
     particle_steps_per_s: float
     repeats: int
     steps: int
@@ -75,29 +76,34 @@ def run_bench(n: int, steps: int = 2000, repeats: int = 5, arch: str = "cpu",
             np.savez(cache, **sim.checkpoint())
         sim.steps_per_call = steps
     sim.run(steps=steps)  # warm-up: compiles nothing new, touches the caches
-    times = []
+    times, cpu = [], []
     r0 = sim.rebuilds
     for _ in range(repeats):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         sim.run(steps=steps)
         times.append(time.perf_counter() - t)
+        cpu.append(time.process_time() - c)
     rebuilds = max(sim.rebuilds - r0, 1)
     sim.close()
     med = statistics.median(times)
     return BenchResult(
         n=n, diameter=float(scene.drum_diameter), us_per_step=1e6 * med / steps,
-        us_per_step_min=1e6 * min(times) / steps, particle_steps_per_s=n * steps / med,
+        us_per_step_min=1e6 * min(times) / steps,
+        cpu_us_per_step=1e6 * statistics.median(cpu) / steps, particle_steps_per_s=n * steps / med,
         repeats=repeats, steps=steps, rebuild_interval=steps * repeats / rebuilds,
         prep_seconds=prep_s,
     )
 
 
 def format_table(results: list[BenchResult]) -> str:
-    lines = ["     N   D (cm)   µs/step (median, min)   particle-steps/s   steps/rebuild",
-             "------  -------  ----------------------  -----------------  -------------"]
+    lines = ["     N   D (cm)   wall µs/step (median, min)   CPU µs/step   particle-steps/s"
+             "   steps/rebuild",
+             "------  -------  ---------------------------  ------------  ----------------"
+             "  -------------"]
     for r in results:
-        lines.append(f"{r.n:6d}  {r.diameter:7.2f}  {r.us_per_step:10.1f} {r.us_per_step_min:10.1f}"
-                     f"   {r.particle_steps_per_s:17.3g}  {r.rebuild_interval:13.1f}")
+        lines.append(f"{r.n:6d}  {r.diameter:7.2f}  {r.us_per_step:13.1f} {r.us_per_step_min:13.1f}"
+                     f"  {r.cpu_us_per_step:12.1f}  {r.particle_steps_per_s:16.3g}"
+                     f"  {r.rebuild_interval:13.1f}")
     return "\n".join(lines)
 
 
