@@ -7,4 +7,6 @@ A command module defines ``register(subparsers)``, which adds its parser and set
 
 #: Sub-command modules in the order ``tmill --help`` lists them. A module that does not exist yet
 #: is skipped, so partial checkouts still run.
-COMMANDS = ("run", "bench", "analyze", "figures", "paper", "render", "accuracy", "sweep", "export")
+COMMANDS = (
+    "run", "bench", "analyze", "figures", "paper", "render", "accuracy", "sweep", "export", "xdmf",
+)
