@@ -78,8 +78,9 @@ def test_disc_disc_oblique_sliding_limit():
 def test_oblique_sticking_limit():
     """Small g_t/g_n: never sliding, ε_t = exp(−3 γ_T t_c) (at a small impact speed, notes §3)."""
     o = cases.oblique(0.01, 0.0001, wall=False, radius=0.08, clamp=False)
-    from tmill.scene import masses
     import numpy as np
+
+    from tmill.scene import masses
 
     m, _ = masses(np.array([0.08]), 2.5, "disc")
     tc = exact.HeadOn(8e6, 800.0, 0.5 * float(m[0]), 0.01).contact_time()

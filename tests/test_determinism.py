@@ -5,8 +5,8 @@ from __future__ import annotations
 import h5py
 import numpy as np
 import pytest
-
 from helpers import SCENES
+
 from tmill import runner
 from tmill.engine.simulation import Simulation
 from tmill.io import RunFile

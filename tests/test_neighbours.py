@@ -13,7 +13,7 @@ from tmill.scene import load_scene
 def brute_pairs(pos, rad, extra):
     d = np.hypot(*(pos[:, None] - pos[None]).transpose(2, 0, 1))
     i, j = np.nonzero(np.triu(d < rad[:, None] + rad[None] + extra, 1))
-    return set(zip(i.tolist(), j.tolist()))
+    return set(zip(i.tolist(), j.tolist(), strict=True))
 
 
 def check(sim: Simulation) -> None:
@@ -26,10 +26,11 @@ def check(sim: Simulation) -> None:
     assert listed == brute_pairs(built_at, rad, sim.spec.skin)
     c = sim.contacts()
     grain = c.j >= 0
-    assert set(zip(c.i[grain].tolist(), c.j[grain].tolist())) == brute_pairs(pos, rad, 0.0)
+    found = set(zip(c.i[grain].tolist(), c.j[grain].tolist(), strict=True))
+    assert found == brute_pairs(pos, rad, 0.0)
     # The numpy cell search (used for validation and analysis) agrees as well.
     i, j, _d = pairs_within(built_at, rad, sim.spec.skin)
-    assert set(zip(i.tolist(), j.tolist())) == listed
+    assert set(zip(i.tolist(), j.tolist(), strict=True)) == listed
 
 
 def test_random_grains_in_a_drum_list_equals_brute_force():

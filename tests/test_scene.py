@@ -6,11 +6,10 @@ import math
 
 import numpy as np
 import pytest
+from helpers import ROOT, SCENES
 
 from tmill.errors import SceneError
 from tmill.scene import load_scene, schema_markdown
-
-from helpers import ROOT, SCENES
 
 BASE = {"grains": {"count": 50, "radius": [0.05, 0.11], "seed": 3},
         "mill": {"diameter": 3.0, "omega": 1.0}}

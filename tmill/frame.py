@@ -61,7 +61,7 @@ class Frame:
 
     Arrays: ``position`` (N, 2) cm, ``radius`` (N,) cm, ``pressure`` (N,) dyn (P_i = Σ F_N over all
     contacts, walls included); optional ``velocity`` (N, 2) cm/s, ``angle`` (N,) rad, ``omega`` (N,)
-    rad/s counter-clockwise, ``mass`` (N,) g, ``inertia`` (N,) g cm². ``drum_diameter`` is None for a
+    rad/s counter-clockwise, ``mass`` (N,) g, ``inertia`` (N,) g cm². ``drum_diameter`` is None for
     scene without a drum; ``drum_omega`` is the drum's angular velocity at this frame (rad/s).
     ``wall_torque`` is the torque of the drum on the grains about its axis (dyn cm, CCW positive),
     averaged over the interval since the previous frame.

@@ -12,8 +12,8 @@ import contextlib
 import fcntl
 import os
 import signal
-import threading
 import sys
+import threading
 import time as _time
 from collections.abc import Callable
 from dataclasses import dataclass

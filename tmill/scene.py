@@ -36,32 +36,69 @@ RECOMMENDED_STEPS_PER_CONTACT = 50
 
 SECTIONS: dict[str, list[Key]] = {
     "grains": [
-        Key("count", "int", None, "", "number of grains inserted at random (needs `radius`)", lo=1,
-            hi=5_000_000),
-        Key("radius", "range2", None, "cm", "radii drawn uniformly from [min, max]", lo=0.0,
-            lo_open=True),
+        Key(
+            "count",
+            "int",
+            None,
+            "",
+            "number of grains inserted at random (needs `radius`)",
+            lo=1,
+            hi=5_000_000,
+        ),
+        Key(
+            "radius",
+            "range2",
+            None,
+            "cm",
+            "radii drawn uniformly from [min, max]",
+            lo=0.0,
+            lo_open=True,
+        ),
         Key("seed", "int", 0, "", "seed of the insertion (radii and positions)", lo=0),
-        Key("region", "floats", None, "cm",
-            "insertion box [xmin, ymin, xmax, ymax]; default: the drum"),
+        Key(
+            "region",
+            "floats",
+            None,
+            "cm",
+            "insertion box [xmin, ymin, xmax, ymax]; default: the drum",
+        ),
         Key("positions", "vec2s", None, "cm", "explicit grain centres [[x, y], ...]"),
-        Key("radii", "floats", None, "cm", "explicit radii, one per position", lo=0.0,
-            lo_open=True),
+        Key(
+            "radii", "floats", None, "cm", "explicit radii, one per position", lo=0.0, lo_open=True
+        ),
         Key("velocities", "vec2s", None, "cm/s", "explicit initial velocities (default 0)"),
         Key("spins", "floats", None, "rad/s", "explicit initial angular velocities, CCW"),
         Key("density", "float", 2.5, "g/cm³", "material density", lo=0.0, lo_open=True),
-        Key("mass_model", "choice", "disc", "",
+        Key(
+            "mass_model",
+            "choice",
+            "disc",
+            "",
             "disc: m = ρπR², I = mR²/2 (unit thickness); sphere: m = 4/3 ρπR³, I = 2/5 mR²",
-            choices=("disc", "sphere")),
+            choices=("disc", "sphere"),
+        ),
         Key("allow_overlap", "bool", False, "", "accept overlapping explicit grains (hard cases)"),
     ],
     "contact": [
-        Key("stiffness", "float", 8.0e6, "g/s²", "normal spring constant Y (force per overlap)",
-            lo=0.0, lo_open=True),
+        Key(
+            "stiffness",
+            "float",
+            8.0e6,
+            "g/s²",
+            "normal spring constant Y (force per overlap)",
+            lo=0.0,
+            lo_open=True,
+        ),
         Key("gamma_n", "float", 800.0, "1/s", "normal damping γ_N", lo=0.0),
         Key("gamma_t", "float", 3000.0, "1/s", "tangential damping γ_T", lo=0.0),
         Key("mu", "float", 0.5, "", "Coulomb friction coefficient μ", lo=0.0),
-        Key("clamp_normal", "bool", False, "",
-            "clamp F_N ≥ 0 (the paper's formula is unclamped: slightly attractive at release)"),
+        Key(
+            "clamp_normal",
+            "bool",
+            False,
+            "",
+            "clamp F_N ≥ 0 (the paper's formula is unclamped: slightly attractive at release)",
+        ),
     ],
     "mill": [
         Key("diameter", "float", 8.0, "cm", "inner diameter D of the drum", lo=0.0, lo_open=True),
@@ -75,40 +112,93 @@ SECTIONS: dict[str, list[Key]] = {
         Key("g", "float", 981.0, "cm/s²", "gravitational acceleration along −y", lo=0.0),
     ],
     "integrator": [
-        Key("scheme", "choice", "gear5", "", "Gear 5th-order predictor–corrector or velocity Verlet",
-            choices=("gear5", "verlet")),
+        Key(
+            "scheme",
+            "choice",
+            "gear5",
+            "",
+            "Gear 5th-order predictor–corrector or velocity Verlet",
+            choices=("gear5", "verlet"),
+        ),
         Key("dt", "float", 5.0e-6, "s", "time step", lo=0.0, lo_open=True),
-        Key("gear_c0", "float", 3.0 / 20.0, "",
+        Key(
+            "gear_c0",
+            "float",
+            3.0 / 20.0,
+            "",
             "Gear corrector c₀: 3/20 for velocity-dependent forces, 3/16 for position-only",
-            lo=0.0, lo_open=True, hi=1.0),
+            lo=0.0,
+            lo_open=True,
+            hi=1.0,
+        ),
     ],
     "run": [
         Key("settle_time", "float", 0.5, "s", "drum at rest, grains settle (not recorded)", lo=0.0),
         Key("spinup_time", "float", 1.0, "s", "drum rotating, not recorded", lo=0.0),
         Key("measure_time", "float", 2.0, "s", "drum rotating, frames recorded", lo=0.0),
-        Key("frame_interval", "float", 0.01, "s", "simulated time between recorded frames",
-            lo=0.0, lo_open=True),
+        Key(
+            "frame_interval",
+            "float",
+            0.01,
+            "s",
+            "simulated time between recorded frames",
+            lo=0.0,
+            lo_open=True,
+        ),
     ],
     "output": [
         Key("velocity", "bool", True, "", "record grain velocities"),
         Key("angle", "bool", True, "", "record grain angles"),
         Key("omega", "bool", True, "", "record grain angular velocities"),
         Key("contacts", "bool", True, "", "record the contact list (i, j, F_N, F_T) per frame"),
-        Key("checkpoint_interval", "float", 30.0, "s (wall clock)",
-            "write a checkpoint at most this often (0: at every frame)", lo=0.0),
+        Key(
+            "checkpoint_interval",
+            "float",
+            30.0,
+            "s (wall clock)",
+            "write a checkpoint at most this often (0: at every frame)",
+            lo=0.0,
+        ),
     ],
     "engine": [
-        Key("skin", "float", None, "cm", "Verlet-list skin; default 0.4 × smallest radius",
-            lo=0.0, lo_open=True),
-        Key("steps_per_call", "int", 200, "", "steps fused into one kernel call", lo=1,
-            hi=1_000_000),
-        Key("guard_overlap", "float", 0.3, "",
-            "stop when an overlap exceeds this fraction of the smaller radius", lo=0.0,
-            lo_open=True, hi=2.0),
+        Key(
+            "skin",
+            "float",
+            None,
+            "cm",
+            "Verlet-list skin; default 0.4 × smallest radius",
+            lo=0.0,
+            lo_open=True,
+        ),
+        Key(
+            "steps_per_call", "int", 200, "", "steps fused into one kernel call", lo=1, hi=1_000_000
+        ),
+        Key(
+            "guard_overlap",
+            "float",
+            0.3,
+            "",
+            "stop when an overlap exceeds this fraction of the smaller radius",
+            lo=0.0,
+            lo_open=True,
+            hi=2.0,
+        ),
     ],
 }
-TOP_KEYS = ("name", "description", "extends", "grains", "contact", "mill", "walls", "gravity",
-            "integrator", "run", "output", "engine")
+TOP_KEYS = (
+    "name",
+    "description",
+    "extends",
+    "grains",
+    "contact",
+    "mill",
+    "walls",
+    "gravity",
+    "integrator",
+    "run",
+    "output",
+    "engine",
+)
 OPTIONAL_TABLES = ("mill",)  # absent table = feature absent
 
 
@@ -218,7 +308,9 @@ class Scene:
 
     def contact_time(self) -> float:
         """Shortest contact duration t_c (s) over grain pairs and grain–wall pairs (notes §2)."""
-        return contact_time(self.data["contact"], _min_meff(self.mass, self.has_drum or bool(self.walls)))
+        return contact_time(
+            self.data["contact"], _min_meff(self.mass, self.has_drum or bool(self.walls))
+        )
 
 
 # ----------------------------------------------------------------------------------------------
@@ -234,7 +326,9 @@ def _read_toml(path: Path) -> dict[str, Any]:
     except IsADirectoryError:
         raise SceneError("file", "is a directory, not a scene file", str(path)) from None
     except UnicodeDecodeError as exc:
-        raise SceneError("file", f"not UTF-8 text (byte {exc.start}); save it as UTF-8", str(path)) from None
+        raise SceneError(
+            "file", f"not UTF-8 text (byte {exc.start}); save it as UTF-8", str(path)
+        ) from None
     except OSError as exc:
         raise SceneError("file", f"cannot read ({exc.strerror})", str(path)) from None
     try:
@@ -276,7 +370,7 @@ def _resolve_extends(data: dict[str, Any], path: Path | None, seen: tuple[Path, 
 
 
 def parse_override(text: str) -> tuple[str, Any]:
-    """Parse ``key=value`` from the command line; the value is read as TOML (strings may be bare)."""
+    """Parse ``key=value`` from the command line; the value is read as TOML (bare strings ok)."""
     if "=" not in text:
         raise SceneError(text, "overrides are written key=value, e.g. mill.omega=2.0")
     key, value = text.split("=", 1)
@@ -353,8 +447,9 @@ def _build(raw: dict[str, Any], source: str, default_name: str, where: str | Non
     walls_raw = raw.get("walls", [])
     if not isinstance(walls_raw, list):
         raise SceneError("walls", "expected an array of tables [[walls]]", where)
-    data["walls"] = [validate_section(SECTIONS["wall"], w, f"walls[{i}]", where)
-                     for i, w in enumerate(walls_raw)]
+    data["walls"] = [
+        validate_section(SECTIONS["wall"], w, f"walls[{i}]", where) for i, w in enumerate(walls_raw)
+    ]
     walls = []
     for i, w in enumerate(data["walls"]):
         nx, ny = w["normal"]
@@ -391,7 +486,9 @@ def _grains(data: dict[str, Any], where: str | None) -> dict[str, np.ndarray]:
     if explicit and random:
         raise SceneError("grains", "give either count+radius (random) or positions+radii", where)
     if not explicit and not random:
-        raise SceneError("grains", "no grains: give count and radius, or positions and radii", where)
+        raise SceneError(
+            "grains", "no grains: give count and radius, or positions and radii", where
+        )
     mill = data["mill"]
     if explicit:
         if g["positions"] is None or g["radii"] is None:
@@ -419,23 +516,32 @@ def _grains(data: dict[str, Any], where: str | None) -> dict[str, np.ndarray]:
             bad = np.flatnonzero(reach > 0.5 * mill["diameter"])
             if bad.size:
                 k = int(bad[0])
-                raise SceneError(f"grains.positions[{k}]",
-                                 f"grain reaches {reach[k]:.4g} cm from the axis, outside the drum "
-                                 f"(radius {0.5 * mill['diameter']:g} cm); move it inside", where)
+                raise SceneError(
+                    f"grains.positions[{k}]",
+                    f"grain reaches {reach[k]:.4g} cm from the axis, outside the drum "
+                    f"(radius {0.5 * mill['diameter']:g} cm); move it inside",
+                    where,
+                )
         if not g["allow_overlap"]:
             pair = _first_overlap(pos, rad)
             if pair is not None:
                 a, b = pair
-                raise SceneError(f"grains.positions[{b}]",
-                                 f"grain {b} overlaps grain {a}; move it or set "
-                                 "grains.allow_overlap = true", where)
+                raise SceneError(
+                    f"grains.positions[{b}]",
+                    f"grain {b} overlaps grain {a}; move it or set grains.allow_overlap = true",
+                    where,
+                )
     else:
         if g["count"] is None or g["radius"] is None:
             missing = "count" if g["count"] is None else "radius"
-            raise SceneError(f"grains.{missing}", "missing; random insertion needs count and radius", where)
+            raise SceneError(
+                f"grains.{missing}", "missing; random insertion needs count and radius", where
+            )
         for k in ("velocities", "spins"):
             if g[k] is not None:
-                raise SceneError(f"grains.{k}", "only for explicit grains (positions + radii)", where)
+                raise SceneError(
+                    f"grains.{k}", "only for explicit grains (positions + radii)", where
+                )
         rng = np.random.default_rng(g["seed"])
         rmin, rmax = g["radius"]
         rad = rng.uniform(rmin, rmax, size=g["count"]) if rmax > rmin else np.full(g["count"], rmin)
@@ -444,8 +550,14 @@ def _grains(data: dict[str, Any], where: str | None) -> dict[str, np.ndarray]:
         vel = np.zeros((n, 2))
         spin = np.zeros(n)
     m, inertia = masses(rad, g["density"], g["mass_model"])
-    return {"position": pos, "velocity": vel, "spin": spin, "radius": rad, "mass": m,
-            "inertia": inertia}
+    return {
+        "position": pos,
+        "velocity": vel,
+        "spin": spin,
+        "radius": rad,
+        "mass": m,
+        "inertia": inertia,
+    }
 
 
 def _first_overlap(pos: np.ndarray, rad: np.ndarray) -> tuple[int, int] | None:
@@ -460,8 +572,13 @@ def _first_overlap(pos: np.ndarray, rad: np.ndarray) -> tuple[int, int] | None:
     return int(min(i[k], j[k])), int(max(i[k], j[k]))
 
 
-def _insert(rng: np.random.Generator, rad: np.ndarray, mill: dict | None, region: list | None,
-            where: str | None) -> np.ndarray:
+def _insert(
+    rng: np.random.Generator,
+    rad: np.ndarray,
+    mill: dict | None,
+    region: list | None,
+    where: str | None,
+) -> np.ndarray:
     """Seeded random sequential insertion without overlap, largest grains first.
 
     Inside the drum by default, or inside ``region`` = [xmin, ymin, xmax, ymax]. Candidates are
@@ -471,7 +588,9 @@ def _insert(rng: np.random.Generator, rad: np.ndarray, mill: dict | None, region
     gap = 1e-3 * float(rad.min())  # a small clearance: inserted grains start out of contact
     if region is not None:
         if len(region) != 4 or region[2] <= region[0] or region[3] <= region[1]:
-            raise SceneError("grains.region", "expected [xmin, ymin, xmax, ymax] with min < max", where)
+            raise SceneError(
+                "grains.region", "expected [xmin, ymin, xmax, ymax] with min < max", where
+            )
         x0, y0, x1, y1 = region
         area = (x1 - x0) * (y1 - y0)
         key = "grains.region"
@@ -480,13 +599,20 @@ def _insert(rng: np.random.Generator, rad: np.ndarray, mill: dict | None, region
         area = math.pi * big_r**2
         key = "grains.count"
     else:
-        raise SceneError("grains.region", "random insertion without a drum needs a region "
-                         "[xmin, ymin, xmax, ymax]", where)
+        raise SceneError(
+            "grains.region",
+            "random insertion without a drum needs a region [xmin, ymin, xmax, ymax]",
+            where,
+        )
     fill = float(np.sum(np.pi * rad**2)) / area
     # Random sequential addition of discs jams near a covered fraction of 0.55; stay well below.
     if fill > 0.5:
-        raise SceneError(key, f"cannot insert: the grains would cover {fill:.0%} of the space "
-                         "(random insertion works up to ~50%); use fewer or smaller grains", where)
+        raise SceneError(
+            key,
+            f"cannot insert: the grains would cover {fill:.0%} of the space "
+            "(random insertion works up to ~50%); use fewer or smaller grains",
+            where,
+        )
     order = np.argsort(-rad, kind="stable")
     cell = 2.0 * float(rad.max()) + gap
     if region is not None:
@@ -511,8 +637,12 @@ def _insert(rng: np.random.Generator, rad: np.ndarray, mill: dict | None, region
             cells = ((cand - lo) / cell).astype(np.int64)
             for c in range(batch):
                 cx, cy = int(cells[c, 0]), int(cells[c, 1])
-                near = [k for dx in (-1, 0, 1) for dy in (-1, 0, 1)
-                        for k in grid.get((cx + dx, cy + dy), ())]
+                near = [
+                    k
+                    for dx in (-1, 0, 1)
+                    for dy in (-1, 0, 1)
+                    for k in grid.get((cx + dx, cy + dy), ())
+                ]
                 if near:
                     d = np.hypot(*(pos[near] - cand[c]).T)
                     if np.any(d < rad[near] + r + gap):
@@ -524,8 +654,12 @@ def _insert(rng: np.random.Generator, rad: np.ndarray, mill: dict | None, region
             if placed:
                 break
         if not placed:
-            raise SceneError(key, f"cannot insert grain {int(idx)} of {n} without overlap after "
-                             f"{200 * batch} tries; use fewer or smaller grains", where)
+            raise SceneError(
+                key,
+                f"cannot insert grain {int(idx)} of {n} without overlap after "
+                f"{200 * batch} tries; use fewer or smaller grains",
+                where,
+            )
     del shape
     return pos
 
@@ -555,7 +689,9 @@ def contact_time(contact: dict[str, Any], meff: float) -> float:
     return math.pi / math.sqrt(w0sq - beta * beta)
 
 
-def max_stable_dt(scene_data: dict[str, Any], mass: np.ndarray, has_wall: bool) -> tuple[float, float]:
+def max_stable_dt(
+    scene_data: dict[str, Any], mass: np.ndarray, has_wall: bool
+) -> tuple[float, float]:
     """(bound on dt, recommended dt) from the stiffest contact, in s."""
     meff = _min_meff(mass, has_wall)
     if not math.isfinite(meff):
@@ -574,21 +710,35 @@ def _check_run(scene: Scene, where: str | None) -> None:
     dt = scene.dt
     if dt > bound:
         scheme = data["integrator"]["scheme"]
-        raise SceneError("integrator.dt", f"{dt:g} s exceeds the {scheme} stability bound "
-                         f"{bound:.3g} s (ω₀Δt ≤ {STABILITY_LIMIT[scheme]} for the stiffest contact, "
-                         f"t_c = {scene.contact_time():.3g} s); use dt = {rec:.2g} s", where)
+        raise SceneError(
+            "integrator.dt",
+            f"{dt:g} s exceeds the {scheme} stability bound "
+            f"{bound:.3g} s (ω₀Δt ≤ {STABILITY_LIMIT[scheme]} for the stiffest contact, "
+            f"t_c = {scene.contact_time():.3g} s); use dt = {rec:.2g} s",
+            where,
+        )
     run = data["run"]
     fi = run["frame_interval"]
     if fi < dt * 0.5:
-        raise SceneError("run.frame_interval", f"{fi:g} s is shorter than dt = {dt:g} s; "
-                         "make it at least one step", where)
+        raise SceneError(
+            "run.frame_interval",
+            f"{fi:g} s is shorter than dt = {dt:g} s; make it at least one step",
+            where,
+        )
     every = scene.frame_every
     if abs(every * dt - fi) > 1e-6 * fi:
-        raise SceneError("run.frame_interval", f"{fi:g} s is not a whole number of steps of "
-                         f"dt = {dt:g} s; use {every * dt:g}", where)
+        raise SceneError(
+            "run.frame_interval",
+            f"{fi:g} s is not a whole number of steps of dt = {dt:g} s; use {every * dt:g}",
+            where,
+        )
     if run["measure_time"] > 0 and scene.n_frames == 0:
-        raise SceneError("run.measure_time", f"{run['measure_time']:g} s is shorter than one "
-                         f"frame_interval ({fi:g} s); lengthen it or shorten frame_interval", where)
+        raise SceneError(
+            "run.measure_time",
+            f"{run['measure_time']:g} s is shorter than one "
+            f"frame_interval ({fi:g} s); lengthen it or shorten frame_interval",
+            where,
+        )
     if scene.total_steps > 2**62:
         raise SceneError("run", "too many steps; shorten the run times or enlarge dt", where)
 
@@ -597,10 +747,10 @@ def schema_markdown() -> str:
     """docs/scenes.md, generated from SECTIONS (a test checks that the file is current)."""
     intro = {
         "grains": "Either random insertion (`count`, `radius`, `seed`, optional `region`) or "
-                  "explicit grains (`positions`, `radii`, optional `velocities`, `spins`).",
+        "explicit grains (`positions`, `radii`, optional `velocities`, `spins`).",
         "mill": "Optional: a scene without `[mill]` has no drum.",
         "wall": "Each `[[walls]]` entry is a straight, static wall with the same contact law "
-                "(m_eff = m_i).",
+        "(m_eff = m_i).",
         "run": "Times are converted once to integer step counts (rounded to the nearest step).",
     }
     parts = [

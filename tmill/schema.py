@@ -1,8 +1,8 @@
 """A small declarative schema for TOML inputs (scenes and studies).
 
-Each section is a list of :class:`Key` objects: name, type, default, unit, valid range and a one-line
-description. The same schema validates input (one-line errors naming the dotted key path and the
-fix) and generates ``docs/scenes.md``, so documentation cannot drift from the code.
+Each section is a list of :class:`Key` objects: name, type, default, unit, valid range and a
+one-line description. The same schema validates input (one-line errors naming the dotted key
+path and the fix) and generates ``docs/scenes.md``, so documentation cannot drift from the code.
 """
 
 from __future__ import annotations
@@ -103,7 +103,9 @@ def coerce(key: Key, path: str, value: Any) -> Any:
         if not isinstance(value, str):
             raise SceneError(path, f"expected a string, got {type(value).__name__} {value!r}")
         if k == "choice" and value not in key.choices:
-            raise SceneError(path, f"must be one of {', '.join(map(repr, key.choices))}, got {value!r}")
+            raise SceneError(
+                path, f"must be one of {', '.join(map(repr, key.choices))}, got {value!r}"
+            )
         return value
     if k in ("vec2", "range2"):
         items = _list(path, value)

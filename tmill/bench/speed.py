@@ -19,7 +19,6 @@ import numpy as np
 from tmill.scene import Scene, load_scene
 
 
-
 @dataclass
 class BenchResult:
     n: int

@@ -4,9 +4,9 @@ One step, in this fixed order: predict every grain → if some grain moved more 
 since the last build, rebuild the Verlet list at the predicted positions → forces (grain pairs,
 drum, straight walls, gravity) → correct every grain → guards (NaN; overlaps are checked where
 they are computed). Inside one call the corrector of a step and the predictor of the next run in
-one pass over the grains. ``advance`` runs K such steps in one serial kernel call: at N ≲ 10⁴ on a CPU
-the ~20 µs launch cost of a kernel would otherwise dominate, and a serial loop makes the force
-summation order, hence the result, bitwise reproducible.
+one pass over the grains. ``advance`` runs K such steps in one serial kernel call: at
+N ≲ 10⁴ on a CPU the ~20 µs launch cost of a kernel would otherwise dominate, and a serial loop
+makes the force summation order, hence the result, bitwise reproducible.
 
 Frame quantities (pressure, contact list) come from ``measure``, which evaluates the same force
 routine at the current state without touching the integration state, so recording frames does

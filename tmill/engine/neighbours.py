@@ -1,10 +1,10 @@
 """Cell binning (two-pass counting sort) and the half Verlet list, as Taichi functions.
 
 The list holds each pair (i, j) with |r_i − r_j| < R_i + R_j + skin at the time of the build
-(positions saved in ``x_ref``) exactly once, under one of its two grains (half stencil). It stays exact while no grain has moved more
-than skin/2 since then; the kernels check that after every prediction and rebuild when needed.
-Builds are serial and scan cells in a fixed order, so the list — and with it the order of force
-summation — is a deterministic function of ``x_ref``.
+(positions saved in ``x_ref``) exactly once, under one of its two grains (half stencil). It
+stays exact while no grain has moved more than skin/2 since then; the kernels check that after
+every prediction and rebuild when needed. Builds are serial and scan cells in a fixed order, so
+the list — and with it the order of force summation — is a deterministic function of ``x_ref``.
 """
 
 from __future__ import annotations
@@ -13,7 +13,6 @@ import taichi as ti
 
 from tmill.engine.spec import Spec
 from tmill.engine.state import FAULT_CAPACITY, State
-
 
 HALF_STENCIL = ((0, 0), (1, -1), (1, 0), (1, 1), (0, 1))
 

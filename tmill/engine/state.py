@@ -24,7 +24,7 @@ FAULT_NAMES = {
 
 
 class State:
-    """All fields of a simulation. Shapes: N grains, C cells, L list capacity, M contact capacity."""
+    """All fields of a simulation. Shapes: N grains, C cells, L list and M contact capacity."""
 
     def __init__(self, spec: Spec) -> None:
         n = spec.n
@@ -68,9 +68,20 @@ class State:
         self.work = ti.field(f64)  # erg, work of the drum on the grains
         self.diss_n = ti.field(f64)  # erg, dissipated by the normal dashpot
         self.diss_t = ti.field(f64)  # erg, dissipated by tangential friction
-        for s in (self.n_contacts, self.steps_done, self.rebuilds, self.fault, self.fault_step, self.fault_grain,
-                  self.fault_value, self.torque_sum, self.torque_steps, self.work, self.diss_n,
-                  self.diss_t):
+        for s in (
+            self.n_contacts,
+            self.steps_done,
+            self.rebuilds,
+            self.fault,
+            self.fault_step,
+            self.fault_grain,
+            self.fault_value,
+            self.torque_sum,
+            self.torque_steps,
+            self.work,
+            self.diss_n,
+            self.diss_t,
+        ):
             fb.place(s)
         self._tree = fb.finalize()
 

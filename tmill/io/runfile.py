@@ -1,9 +1,9 @@
 """The run file: one HDF5 file per run, in an H5MD-style layout (see docs/file-format.md).
 
-Writing appends one frame at a time and flushes, so a killed run leaves a file that opens and holds
-every frame up to the last flush. Frame ``k`` is committed once the shared ``step`` dataset (written
-last, fill value -1) holds a non-negative entry ``k``; readers ignore anything past the last committed
-frame. Needs h5py and numpy only (no Taichi).
+Writing appends one frame at a time and flushes, so a killed run leaves a file that opens and
+holds every frame up to the last flush. Frame ``k`` is committed once the shared ``step`` dataset
+(written last, fill value -1) holds a non-negative entry ``k``; readers ignore anything past the
+last committed frame. Needs h5py and numpy only (no Taichi).
 """
 
 from __future__ import annotations
@@ -93,14 +93,18 @@ class RunWriter:
         unknown = set(quantities) - set(GRAIN_SERIES)
         if unknown:
             raise ValueError(f"unknown quantities {sorted(unknown)}")
-        self.quantities = tuple(q for q in GRAIN_SERIES if q in set(quantities) | {"position", "pressure"})
+        self.quantities = tuple(
+            q for q in GRAIN_SERIES if q in set(quantities) | {"position", "pressure"}
+        )
         self.contacts = contacts
         n = int(static["radius"].shape[0])
         self.n = n
         try:
             self._f = h5py.File(self.path, "w")
         except OSError as exc:
-            raise OutputError(f"{self.path}: cannot create ({exc.strerror or exc}); check the path") from None
+            raise OutputError(
+                f"{self.path}: cannot create ({exc.strerror or exc}); check the path"
+            ) from None
         f = self._f
         h5 = f.create_group("h5md")
         h5.attrs["version"] = np.array([1, 1], dtype=np.int32)
@@ -141,7 +145,10 @@ class RunWriter:
             tail, dtype, unit = GRAIN_SERIES[name]
             g = grains.create_group(name)
             ds = g.create_dataset(
-                "value", shape=(0, n, *tail), maxshape=(None, n, *tail), dtype=dtype,
+                "value",
+                shape=(0, n, *tail),
+                maxshape=(None, n, *tail),
+                dtype=dtype,
                 chunks=(1, n, *tail),
             )
             ds.attrs["unit"] = unit
@@ -164,7 +171,9 @@ class RunWriter:
                 "j = -1 drum wall, j = -2-k straight wall k"
             )
             for name, (dtype, unit) in CONTACT_FIELDS.items():
-                ds = cg.create_dataset(name, shape=(0,), maxshape=(None,), dtype=dtype, chunks=(8192,))
+                ds = cg.create_dataset(
+                    name, shape=(0,), maxshape=(None,), dtype=dtype, chunks=(8192,)
+                )
                 if unit:
                     ds.attrs["unit"] = unit
                 self._contacts[name] = ds
@@ -175,7 +184,7 @@ class RunWriter:
 
     @classmethod
     def reopen(cls, path: str | os.PathLike, frames: int) -> RunWriter:
-        """Reopen an interrupted run file for appending, truncated to its first ``frames`` frames."""
+        """Reopen an interrupted run file for appending, truncated to ``frames`` frames."""
         self = cls.__new__(cls)
         self.path = Path(path)
         try:
@@ -269,7 +278,9 @@ class RunFile:
             # are consistent by the write order (see the module docstring).
             self._f = h5py.File(self.path, "r", locking=False)
         except OSError:
-            raise RunFileError(f"{self.path}: not an HDF5 file (or damaged beyond reading)") from None
+            raise RunFileError(
+                f"{self.path}: not an HDF5 file (or damaged beyond reading)"
+            ) from None
         f = self._f
         try:
             params = f["parameters"].attrs
@@ -278,7 +289,9 @@ class RunFile:
             self.scene: dict[str, Any] = json.loads(params["scene_json"])
         except (KeyError, ValueError, TypeError):
             self._f.close()
-            raise RunFileError(f"{self.path}: not a tmill run file (no /parameters format tag)") from None
+            raise RunFileError(
+                f"{self.path}: not a tmill run file (no /parameters format tag)"
+            ) from None
         self.meta = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in params.items()}
         self.status = str(self.meta.get("status", ""))
         steps = f["/frames/step"][...]
