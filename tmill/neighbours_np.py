@@ -21,10 +21,10 @@ def pairs_within(
     pos = np.asarray(position, dtype=np.float64)
     rad = np.asarray(radius, dtype=np.float64)
     n = len(rad)
-    if n < 2:
+    cell = 2.0 * float(rad.max()) + float(extra) if n else 0.0
+    if n < 2 or cell <= 0.0:
         e = np.zeros(0, dtype=np.int64)
         return e, e.copy(), np.zeros(0)
-    cell = 2.0 * float(rad.max()) + float(extra)
     c = np.floor((pos - pos.min(axis=0)) / cell).astype(np.int64)
     c[:, 1] += 1  # room for dy = -1 without wrapping into the previous column
     ncy = int(c[:, 1].max()) + 2

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-_HALF_STENCIL = ((0, 0), (1, -1), (1, 0), (1, 1), (0, 1))
+from tmill.neighbours_np import pairs_within
 
 __all__ = ["PressureMaps", "StressMaximum", "close_pairs", "stress_maximum"]
 
@@ -23,42 +23,9 @@ def close_pairs(
     ratios.
     """
     pos = np.asarray(position, dtype=np.float64).reshape(-1, 2)
-    n = pos.shape[0]
-    rad = np.zeros(n) if radius is None else np.asarray(radius, dtype=np.float64)
-    reach = 2.0 * (float(rad.max()) if n else 0.0) + float(cutoff)
-    empty = np.zeros(0, dtype=np.int64)
-    if n < 2 or reach <= 0.0:
-        return empty, empty.copy()
-    c = np.floor((pos - pos.min(axis=0)) / reach).astype(np.int64)
-    c[:, 1] += 1  # room for dy = -1 without wrapping into the previous column
-    ncy = int(c[:, 1].max()) + 2
-    key = c[:, 0] * ncy + c[:, 1]
-    order = np.argsort(key, kind="stable")
-    skey = key[order]
-    ii, jj = [], []
-    for dx, dy in _HALF_STENCIL:
-        nkey = (c[:, 0] + dx) * ncy + (c[:, 1] + dy)
-        lo = np.searchsorted(skey, nkey, side="left")
-        counts = np.searchsorted(skey, nkey, side="right") - lo
-        total = int(counts.sum())
-        if total == 0:
-            continue
-        i = np.repeat(np.arange(n), counts)
-        within = np.arange(total) - np.repeat(np.cumsum(counts) - counts, counts)
-        j = order[np.repeat(lo, counts) + within]
-        keep = j > i if (dx, dy) == (0, 0) else j != i
-        ii.append(i[keep])
-        jj.append(j[keep])
-    if not ii:
-        return empty, empty.copy()
-    i = np.concatenate(ii)
-    j = np.concatenate(jj)
-    a, b = np.minimum(i, j), np.maximum(i, j)
-    d = np.hypot(*(pos[a] - pos[b]).T)
-    keep = d < rad[a] + rad[b] + cutoff
-    a, b = a[keep], b[keep]
-    s = np.lexsort((b, a))
-    return a[s], b[s]
+    rad = np.zeros(len(pos)) if radius is None else np.asarray(radius, dtype=np.float64)
+    i, j, _d = pairs_within(pos, rad, cutoff)
+    return i, j
 
 
 @dataclass(frozen=True)

@@ -179,6 +179,16 @@ class Kernels:
             return torque, power_n, power_t
 
         @ti.func
+        def acceleration(i):
+            """(a_x, a_y, α) of grain i from its force and torque, gravity included."""
+            f = st.force[i]
+            a = ti.Vector([f[0] * st.inv_mass[i], f[1] * st.inv_mass[i],
+                           f[2] * st.inv_inertia[i]])
+            if ti.static(gravity != 0.0):
+                a[1] -= gravity
+            return a
+
+        @ti.func
         def predict_all():
             maxd2 = 0.0
             for i in range(n):
@@ -194,12 +204,7 @@ class Kernels:
             since the last list build (of the predicted positions)."""
             maxd2 = 0.0
             for i in range(n):
-                f = st.force[i]
-                a = ti.Vector([f[0] * st.inv_mass[i], f[1] * st.inv_mass[i],
-                               f[2] * st.inv_inertia[i]])
-                if ti.static(gravity != 0.0):
-                    a[1] -= gravity
-                correct(i, a)
+                correct(i, acceleration(i))
                 x = q[0, i]
                 v = q[1, i]
                 bad = ti.math.isnan(x[0] + x[1] + v[0] + v[1]) or ti.math.isinf(x[0] + x[1])
@@ -261,12 +266,7 @@ class Kernels:
             for _ in range(1):
                 forces(0, omega, False)
                 for i in range(n):
-                    f = st.force[i]
-                    a = ti.Vector([f[0] * st.inv_mass[i], f[1] * st.inv_mass[i],
-                                   f[2] * st.inv_inertia[i]])
-                    if ti.static(gravity != 0.0):
-                        a[1] -= gravity
-                    q[2, i] = 0.5 * dt * dt * a
+                    q[2, i] = 0.5 * dt * dt * acceleration(i)
 
         self.advance = advance
         self.measure = measure
