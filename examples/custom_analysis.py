@@ -65,7 +65,8 @@ def main() -> None:
             rows.append((frame.time, fc.n_chains, int(in_chain.sum()), share,
                          fc.lengths[0] if fc.n_chains else 0, wall_dist, straight))
     data = np.array(rows, dtype=float)
-    header = "time_s,chains,chain_grains,load_share,longest_L,longest_wall_dist_cm,longest_straightness"
+    header = ("time_s,chains,chain_grains,load_share,longest_L,longest_wall_dist_cm,"
+              "longest_straightness")
     np.savetxt(args.out / "chain_load.csv", data, delimiter=",", header=header, comments="",
                fmt="%.6g")
 

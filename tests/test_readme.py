@@ -1,8 +1,8 @@
 """The README's (and docs/tour.md's) code blocks cannot rot.
 
-* The quick start is exactly two ```bash blocks: ``pip install -e . && tmill run SCENE ...`` and
-  ``pip install -e ".[test]" && python -m pytest``; the ``tmill run`` part is run for real in a fresh
-  directory, with the scene swapped for the 120-grain test drum and the run shortened.
+* The quick start is exactly two ```bash blocks: ``pip install -e . && tmill run SCENE ...``
+  and ``pip install -e ".[test]" && python -m pytest``; the ``tmill run`` part is run for real
+  in a fresh directory, with the scene swapped for the 120-grain test drum and the run shortened.
 * Every ``tmill ...`` command in a ```bash block is a valid sub-command with valid options (parsed
   by the real CLI parser, nothing run), and every scene/study file it names exists.
 * The ```python blocks run, with the scene swapped for the test drum.

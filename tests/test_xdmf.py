@@ -41,7 +41,8 @@ def check_references(xdmf: Path) -> list[ET.Element]:
             ds = f[path]
             assert tuple(int(d) for d in item.get("Dimensions").split()) == ds.shape, path
             kind = "Int" if np.issubdtype(ds.dtype, np.integer) else "Float"
-            assert item.get("NumberType") == kind and int(item.get("Precision")) == ds.dtype.itemsize
+            assert item.get("NumberType") == kind
+            assert int(item.get("Precision")) == ds.dtype.itemsize
     assert n_hdf > 0
     for slab in root.iter("DataItem"):
         if slab.get("ItemType") != "HyperSlab":
