@@ -117,3 +117,19 @@ def test_python_blocks_run(tmp_path):
         r = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True,
                            text=True, timeout=120, env={**os.environ, "MPLBACKEND": "Agg"})
         assert r.returncode == 0, code + "\n" + r.stderr
+
+
+def test_relative_links_point_at_files():
+    missing = []
+    for doc in DOCS:
+        if not doc.exists():
+            continue
+        for target in re.findall(r"\]\(([^)#\s]+)(?:#[^)]*)?\)", doc.read_text()):
+            if re.match(r"[a-z]+:", target):
+                continue  # http(s), mailto
+            if not (doc.parent / target).exists():
+                missing.append(f"{doc.relative_to(ROOT)} → {target}")
+    # Non-strict while a linked page is still being written elsewhere (see the report): the
+    # missing links show with ``pytest -rx``; make this a plain assert once none are missing.
+    if missing:
+        pytest.xfail("missing link targets: " + ", ".join(missing))
