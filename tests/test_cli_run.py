@@ -60,8 +60,9 @@ def test_bad_scene_files_get_one_line_errors(run_cli, tmp_path):
 def test_bad_arguments_and_unwritable_outputs(run_cli, tmp_path):
     assert_one_line_error(run_cli("run"), "scene file")
     assert_one_line_error(run_cli("run", SMALL, "--arch", "tpu"), "--arch")
-    assert_one_line_error(run_cli("run", SMALL, "--out", tmp_path / "no" / "dir" / "x.h5"),
-                          "does not exist")
+    (tmp_path / "afile").write_text("not a directory")
+    assert_one_line_error(run_cli("run", SMALL, "--out", tmp_path / "afile" / "x.h5"),
+                          "cannot create directory")
     assert_one_line_error(run_cli("bench", "--sizes", "abc"), "--sizes")
     assert_one_line_error(run_cli("frobnicate"), "invalid choice")
 

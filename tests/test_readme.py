@@ -80,8 +80,6 @@ def test_quick_start_run_works_in_a_fresh_directory(tmp_path):
     argv = [SMALL if a == scene else a for a in argv] + SHORT + ["--quiet"]
     r = subprocess.run([sys.executable, "-m", "tmill", *argv[1:]], cwd=tmp_path,
                        capture_output=True, text=True, timeout=120)
-    if r.returncode == 2 and "does not exist; create it" in r.stderr:
-        pytest.xfail("the quick start's --out directory is not created: " + r.stderr.strip())
     assert r.returncode == 0, r.stderr
     out = argv[argv.index("--out") + 1] if "--out" in argv else "runs/small-mill.h5"
     assert (tmp_path / out).is_file()
@@ -129,7 +127,4 @@ def test_relative_links_point_at_files():
                 continue  # http(s), mailto
             if not (doc.parent / target).exists():
                 missing.append(f"{doc.relative_to(ROOT)} → {target}")
-    # Non-strict while a linked page is still being written elsewhere (see the report): the
-    # missing links show with ``pytest -rx``; make this a plain assert once none are missing.
-    if missing:
-        pytest.xfail("missing link targets: " + ", ".join(missing))
+    assert not missing, "missing link targets: " + ", ".join(missing)

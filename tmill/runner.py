@@ -168,7 +168,11 @@ def execute(
             raise OutputError(f"{out}: already exists; pass --overwrite to replace it or choose "
                               "another --out")
         if not parent.is_dir():
-            raise OutputError(f"{out}: directory {parent} does not exist; create it first")
+            try:
+                parent.mkdir(parents=True, exist_ok=True)
+            except OSError as exc:
+                raise OutputError(f"{out}: cannot create directory {parent} ({exc.strerror}); "
+                                  "choose another --out") from None
         if not os.access(parent, os.W_OK):
             raise OutputError(f"{out}: directory {parent} is not writable; choose another --out")
     lock = _Lock(out)

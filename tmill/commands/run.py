@@ -40,8 +40,6 @@ def main(args: argparse.Namespace) -> int:
         overrides = dict(parse_override(o) for o in args.overrides)
         scene = load_scene(args.scene, overrides=overrides)
         out = Path(args.out) if args.out else Path("runs") / f"{scene.name}.h5"
-        if not args.out:
-            out.parent.mkdir(exist_ok=True)
     progress = False if args.quiet else None
     from tmill import runner
 
