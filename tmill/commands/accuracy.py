@@ -1,0 +1,60 @@
+"""``tmill accuracy``: error against cost of Gear5 (c₀ = 3/16, 3/20) and velocity Verlet.
+
+Writes DIR/accuracy.md, DIR/results.json and log–log plots of error against cost (wall time per
+simulated second and per step of the 800-grain drum) over time steps from ~t_c/11 to t_c/220:
+head-on and oblique impacts, the incline, a conservative gas, the drum's paper statistics and its
+energy ledger. The full study takes about half an hour on two cores; --quick is a < 1 minute
+smoke test of every part.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+import sys
+from pathlib import Path
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("accuracy", help="speed against error of the integrators (accuracy.md)",
+                       description=__doc__)
+    p.add_argument("--out", default="accuracy", metavar="DIR",
+                   help="directory for accuracy.md, results.json and the plots "
+                   "(default ./accuracy)")
+    p.add_argument("--quick", action="store_true",
+                   help="a small smoke version of every part (< 60 s); no recommendation")
+    p.add_argument("--replot", action="store_true",
+                   help="only rewrite accuracy.md and the plots from DIR/results.json")
+    p.set_defaults(func=main)
+
+
+def main(args: argparse.Namespace) -> int:
+    import json
+
+    from tmill.errors import OutputError, TmillError
+
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise OutputError(f"{out}: exists and is not a directory; choose another --out")
+    if not out.parent.exists():
+        raise OutputError(f"{out}: directory {out.parent} does not exist; create it first")
+    from tmill.bench import accuracy
+
+    if args.replot:
+        src = out / "results.json"
+        try:
+            res = json.loads(src.read_text())
+        except FileNotFoundError:
+            raise TmillError(f"{src}: no results to replot; run 'tmill accuracy --out {out}' "
+                             "first") from None
+        except ValueError as exc:
+            raise TmillError(f"{src}: not valid JSON ({exc})") from None
+        path = accuracy.write_report(out, res)
+        print(f"wrote {path}")
+        return 0
+    command = ("tmill accuracy" + (" --quick" if args.quick else "")
+               + f" --out {shlex.quote(str(out))}")
+    accuracy.run_study(out, quick=args.quick, command=command,
+                       log=lambda m: print(m, file=sys.stderr, flush=True))
+    print(f"wrote {out / 'accuracy.md'}")
+    return 0
