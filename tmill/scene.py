@@ -166,7 +166,7 @@ SECTIONS: dict[str, list[Key]] = {
             "float",
             None,
             "cm",
-            "Verlet-list skin; default 0.4 × smallest radius",
+            "Verlet-list skin; default 0.8 × smallest radius",
             lo=0.0,
             lo_open=True,
         ),
@@ -270,7 +270,7 @@ class Scene:
     @property
     def skin(self) -> float:
         s = self.data["engine"]["skin"]
-        return float(s) if s is not None else 0.4 * float(self.radius.min())
+        return float(s) if s is not None else 0.8 * float(self.radius.min())
 
     @property
     def uses_rotation(self) -> bool:
