@@ -243,9 +243,6 @@ def test_named_bad_values(tmp_path, capsys, overrides, key):
     assert check_scene_file(path, tmp_path / "o.h5", capsys) == key
 
 
-@pytest.mark.xfail(strict=True, reason="scene.py inserts all grains before the dt stability "
-                   "check: 5·10⁵ tiny grains take minutes to insert only to fail on integrator.dt "
-                   "(5·10⁶ took 524 s); check dt on the drawn radii before _insert")
 def test_huge_count_of_tiny_grains_answers_promptly():
     data = resolved_small()
     data["grains"]["count"], data["grains"]["radius"] = 500_000, [1e-4, 1e-4]
@@ -384,10 +381,7 @@ def damaged_files(good: Path, d: Path) -> dict[str, Path]:
     return files
 
 
-@pytest.mark.parametrize("command", ["analyze", pytest.param("render", marks=pytest.mark.xfail(
-    strict=True, reason="RunFile.__init__ turns only a missing /parameters tag into RunFileError; "
-    "a missing or damaged /frames/step, /particles/grains or /contacts raises KeyError/OSError, "
-    "which 'tmill render' shows as a traceback ('analyze' wraps it)"))])
+@pytest.mark.parametrize("command", ["analyze", "render"])
 def test_damaged_run_files(good_run, tmp_path, capsys, command):
     failures = []
     for label, path in damaged_files(good_run, tmp_path).items():

@@ -545,6 +545,9 @@ def _grains(data: dict[str, Any], where: str | None) -> dict[str, np.ndarray]:
         rng = np.random.default_rng(g["seed"])
         rmin, rmax = g["radius"]
         rad = rng.uniform(rmin, rmax, size=g["count"]) if rmax > rmin else np.full(g["count"], rmin)
+        # The time step depends on the radii only: refuse a bad dt before a long insertion.
+        m, _ = masses(rad, g["density"], g["mass_model"])
+        _check_dt(data, m, mill is not None or bool(data["walls"]), where)
         pos = _insert(rng, rad, mill, g["region"], where)
         n = len(rad)
         vel = np.zeros((n, 2))
@@ -703,20 +706,25 @@ def max_stable_dt(
     return limit / w0, recommended
 
 
-def _check_run(scene: Scene, where: str | None) -> None:
-    data = scene.data
-    has_wall = scene.has_drum or bool(scene.walls)
-    bound, rec = max_stable_dt(data, scene.mass, has_wall)
-    dt = scene.dt
+def _check_dt(data: dict[str, Any], mass: np.ndarray, has_wall: bool, where: str | None) -> None:
+    bound, rec = max_stable_dt(data, mass, has_wall)
+    dt = float(data["integrator"]["dt"])
     if dt > bound:
         scheme = data["integrator"]["scheme"]
+        tc = contact_time(data["contact"], _min_meff(mass, has_wall))
         raise SceneError(
             "integrator.dt",
             f"{dt:g} s exceeds the {scheme} stability bound "
             f"{bound:.3g} s (ω₀Δt ≤ {STABILITY_LIMIT[scheme]} for the stiffest contact, "
-            f"t_c = {scene.contact_time():.3g} s); use dt = {rec:.2g} s",
+            f"t_c = {tc:.3g} s); use dt = {rec:.2g} s",
             where,
         )
+
+
+def _check_run(scene: Scene, where: str | None) -> None:
+    data = scene.data
+    dt = scene.dt
+    _check_dt(data, scene.mass, scene.has_drum or bool(scene.walls), where)
     run = data["run"]
     fi = run["frame_interval"]
     if fi < dt * 0.5:

@@ -8,6 +8,7 @@ last committed frame. Needs h5py and numpy only (no Taichi).
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 from collections.abc import Iterator
@@ -262,6 +263,11 @@ class RunWriter:
         self.close("complete" if exc_type is None else "interrupted")
 
 
+def _why(exc: BaseException) -> str:
+    text = " ".join(str(exc).split()) or type(exc).__name__
+    return text[:120]
+
+
 class RunFile:
     """Read access to a run file (possibly truncated by a killed run).
 
@@ -294,6 +300,14 @@ class RunFile:
             ) from None
         self.meta = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in params.items()}
         self.status = str(self.meta.get("status", ""))
+        try:
+            self._index(f)
+        except (KeyError, OSError, ValueError, TypeError) as exc:
+            self._f.close()
+            raise RunFileError(f"{self.path}: damaged or incomplete run file ({_why(exc)}); "
+                               "re-run it or use a complete copy") from None
+
+    def _index(self, f: h5py.File) -> None:
         steps = f["/frames/step"][...]
         committed = int(np.argmax(steps < 0)) if (steps < 0).any() else len(steps)
         lengths = [committed]
@@ -325,28 +339,44 @@ class RunFile:
     def n(self) -> int:
         return int(self.radius.shape[0])
 
+    @contextlib.contextmanager
+    def _reading(self, what: str):
+        """Damaged datasets (bad chunks, missing groups) become one-line RunFileErrors."""
+        try:
+            yield
+        except (KeyError, OSError, ValueError) as exc:
+            raise RunFileError(f"{self.path}: cannot read {what} ({_why(exc)}); the file is "
+                               "damaged") from None
+
     def series(self, name: str) -> np.ndarray:
         """Per-grain series (F, N, ...) or observable (F,) by name, committed frames only."""
         f = self._f
         if name in GRAIN_SERIES:
             if name not in self.quantities:
                 raise RunFileError(f"{self.path}: this run did not record '{name}' (see [output])")
-            return f[GRAINS][name]["value"][: self.n_frames]
+            with self._reading(name):
+                return f[GRAINS][name]["value"][: self.n_frames]
         if name in OBSERVABLES:
-            return f[f"/observables/{name}/value"][: self.n_frames]
+            with self._reading(name):
+                return f[f"/observables/{name}/value"][: self.n_frames]
         raise KeyError(name)
 
     def contacts(self, k: int) -> Contacts:
         if not self.has_contacts:
             raise RunFileError(f"{self.path}: this run did not record contacts (output.contacts)")
-        c = self._f["contacts"]
-        a, b = int(c["offset"][k]), int(c["offset"][k + 1])
-        return Contacts(c["i"][a:b], c["j"][a:b], c["fn"][a:b], c["ft"][a:b])
+        with self._reading(f"the contacts of frame {k}"):
+            c = self._f["contacts"]
+            a, b = int(c["offset"][k]), int(c["offset"][k + 1])
+            return Contacts(c["i"][a:b], c["j"][a:b], c["fn"][a:b], c["ft"][a:b])
 
     def frame(self, k: int) -> Frame:
         if not -self.n_frames <= k < self.n_frames:
             raise IndexError(f"frame {k} out of range (file has {self.n_frames})")
         k %= self.n_frames
+        with self._reading(f"frame {k}"):
+            return self._frame(k)
+
+    def _frame(self, k: int) -> Frame:
         g = self._f[GRAINS]
 
         def get(q: str) -> np.ndarray | None:
