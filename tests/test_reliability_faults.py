@@ -141,12 +141,14 @@ def test_sigkill_without_checkpoint_gives_one_line_error(tmp_path):
     assert out.read_bytes() == before  # a failed resume leaves the file alone
 
 
-def test_sigint_stops_cleanly_and_resumes_bitwise(reference, tmp_path):
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_sigint_stops_cleanly_and_resumes_bitwise(reference, tmp_path, sig):
     out = tmp_path / "int.h5"
     p = tmill(SMALL, "--out", out, "--quiet", *SETS)
     wait_for(out, p)
-    time.sleep(1.0)
-    p.send_signal(signal.SIGINT)
+    while p.poll() is None and committed_frames(out) < 3:
+        time.sleep(0.005)
+    p.send_signal(sig)
     _, err = p.communicate(timeout=120)
     lines = [ln for ln in err.strip().splitlines() if not ln.startswith("[Taichi]")]
     assert p.returncode == 130, err
@@ -180,8 +182,8 @@ def test_file_size_limit_gives_one_line_error_and_keeps_frames(reference, tmp_pa
 
 
 @pytest.mark.xfail(strict=True, reason="data loss: after EFBIG mid-flush, even with the file grown "
-                   "back, committed frame 0 reads back with zeroed contact rows (its chunk was "
-                   "rewritten by the failed flush of frame 1)")
+                   "back, committed frame 0 reads back with zeroed contact rows (observed; the "
+                   "exact HDF5 write order in the failed flush is not pinned down)")
 def test_file_size_limit_loses_no_committed_frame(reference, tmp_path):
     """Whatever the writer reports, the frames flushed before the limit are on disk: growing the
     file back past HDF5's stored end of file (a sparse extension, as after freeing disk space)
