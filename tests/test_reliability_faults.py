@@ -172,18 +172,12 @@ def run_with_size_limit(reference: Path, out: Path) -> subprocess.CompletedProce
     return run(SMALL, "--out", out, "--quiet", *SETS, preexec_fn=preexec)
 
 
-@pytest.mark.xfail(strict=True, reason="RunWriter.append catches only OSError but h5py's flush "
-                   "raises RuntimeError on EFBIG: a traceback, HDF5 dealloc errors and a SIGSEGV "
-                   "at exit; the file's stored EOF lies beyond its size, so it no longer opens")
 def test_file_size_limit_gives_one_line_error_and_keeps_frames(reference, tmp_path):
     out = tmp_path / "full.h5"
     assert_one_line_error(run_with_size_limit(reference, out), "failed", "intact")
     assert assert_consistent_prefix(out, reference) >= 1
 
 
-@pytest.mark.xfail(strict=True, reason="data loss: after EFBIG mid-flush, even with the file grown "
-                   "back, committed frame 0 reads back with zeroed contact rows (observed; the "
-                   "exact HDF5 write order in the failed flush is not pinned down)")
 def test_file_size_limit_loses_no_committed_frame(reference, tmp_path):
     """Whatever the writer reports, the frames flushed before the limit are on disk: growing the
     file back past HDF5's stored end of file (a sparse extension, as after freeing disk space)

@@ -272,6 +272,19 @@ def _execute_locked(scene, out, overwrite, resume, progress, arch, threads, on_f
         writer.close("failed")
         sim.close()
         raise
+    except OutputError as exc:
+        # Out of space (or another write error): keep what is on disk, leave a checkpoint if
+        # it fits, and say how to go on.
+        bar.done()
+        frames = writer.frames
+        writer.abandon("failed")
+        saved = False
+        with contextlib.suppress(OSError):
+            _save_checkpoint(ckpt_path, sim, frames)
+            saved = True
+        sim.close()
+        hint = f"; free space, then 'tmill run --resume {out}'" if saved else ""
+        raise OutputError(f"{exc}{hint}") from None
     wall = _time.perf_counter() - t0
     bar.done()
     frames = writer.frames

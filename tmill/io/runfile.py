@@ -11,6 +11,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import resource
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -171,9 +172,11 @@ class RunWriter:
                 "ragged per-frame contact lists: frame k is rows offset[k]:offset[k+1]; "
                 "j = -1 drum wall, j = -2-k straight wall k"
             )
+            # About two frames' contacts per chunk: small runs stay small, large ones stream.
+            rows = int(min(65536, max(1024, 4 * n)))
             for name, (dtype, unit) in CONTACT_FIELDS.items():
                 ds = cg.create_dataset(
-                    name, shape=(0,), maxshape=(None,), dtype=dtype, chunks=(8192,)
+                    name, shape=(0,), maxshape=(None,), dtype=dtype, chunks=(rows,)
                 )
                 if unit:
                     ds.attrs["unit"] = unit
@@ -218,9 +221,44 @@ class RunWriter:
     def frames(self) -> int:
         return int(self._step.shape[0])
 
+    def _room(self) -> float:
+        """Bytes the file may still grow by: free disk space, and the process's file-size limit."""
+        st = os.statvfs(self.path.parent if str(self.path.parent) else ".")
+        room = float(st.f_bavail * st.f_frsize)
+        soft, _hard = resource.getrlimit(resource.RLIMIT_FSIZE)
+        if soft != resource.RLIM_INFINITY:
+            room = min(room, float(soft - self.path.stat().st_size))
+        return room
+
+    def _check_room(self, frame: Frame, k: int) -> None:
+        # HDF5 cannot recover from a write that runs out of space mid-flush (the file's stored
+        # end lies beyond its real size and it no longer opens), so stop *before* a frame that
+        # might not fit: the chunks this frame allocates (exactly: uncompressed chunks are
+        # allocated whole) plus slack for metadata.
+        grow = [(ds, 1) for ds in (*self._series.values(), *self._obs.values(), self._step,
+                                   self._time)]
+        if self.contacts:
+            grow += [(ds, len(frame.contacts)) for ds in self._contacts.values()]
+            grow.append((self._offset, 1))
+        need = 32 << 10
+        for ds, rows in grow:
+            c0 = ds.chunks[0]
+            new_chunks = -(-(ds.shape[0] + rows) // c0) - -(-ds.shape[0] // c0)
+            need += new_chunks * int(np.prod(ds.chunks)) * ds.dtype.itemsize
+        room = self._room()
+        if room < need:
+            raise OutputError(
+                f"{self.path}: writing frame {k} failed: only {room / 1e6:.2f} MB left (disk "
+                f"full or file-size limit); frames 0..{k - 1} are intact"
+            )
+
     def append(self, frame: Frame, observables: dict[str, float]) -> None:
-        """Write one frame and flush. ``observables`` has a value for each name in OBSERVABLES."""
+        """Write one frame and flush. ``observables`` has a value for each name in OBSERVABLES.
+
+        Raises OutputError, before writing anything, when the frame might not fit on the disk.
+        """
         k = self.frames
+        self._check_room(frame, k)
         try:
             for name, ds in self._series.items():
                 value = getattr(frame, name)
@@ -243,7 +281,7 @@ class RunWriter:
             self._step.resize(k + 1, axis=0)
             self._step[k] = frame.step
             self._f.flush()
-        except OSError as exc:
+        except (OSError, RuntimeError) as exc:  # h5py raises RuntimeError from a failed flush
             raise OutputError(
                 f"{self.path}: writing frame {k} failed ({exc}); frames 0..{k - 1} are intact "
                 "(disk full or file size limit?)"
@@ -255,6 +293,11 @@ class RunWriter:
                 self._f["parameters"].attrs["status"] = status
             finally:
                 self._f.close()
+
+    def abandon(self, status: str = "failed") -> None:
+        """Close after a write error: best effort, never raises (the disk may be full)."""
+        with contextlib.suppress(Exception):
+            self.close(status)
 
     def __enter__(self) -> RunWriter:
         return self
