@@ -44,17 +44,29 @@ class _Lock:
 
     def __init__(self, out: Path) -> None:
         self.path = out.with_name(out.name + ".lock")
-        try:
-            self._fd = os.open(self.path, os.O_CREAT | os.O_RDWR, 0o644)
-        except OSError as exc:
-            raise OutputError(f"{out}: cannot create a lock file ({exc.strerror}); "
-                              "check that the directory is writable") from None
-        try:
-            fcntl.flock(self._fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            os.close(self._fd)
-            raise OutputError(f"{out}: another tmill run is writing this file; wait for it or "
-                              "choose another --out") from None
+        for _attempt in range(10):
+            try:
+                fd = os.open(self.path, os.O_CREAT | os.O_RDWR, 0o644)
+            except OSError as exc:
+                raise OutputError(f"{out}: cannot create a lock file ({exc.strerror}); "
+                                  "check that the directory is writable") from None
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                os.close(fd)
+                raise OutputError(f"{out}: another tmill run is writing this file; wait for it "
+                                  "or choose another --out") from None
+            # The previous holder unlinks the lock file on release: if it did so between our
+            # open and flock, we hold a lock on an orphaned inode; take a fresh one.
+            try:
+                same = os.fstat(fd).st_ino == os.stat(self.path).st_ino
+            except FileNotFoundError:
+                same = False
+            if same:
+                self._fd = fd
+                return
+            os.close(fd)
+        raise OutputError(f"{out}: could not take the lock file {self.path}; try again")
 
     def release(self) -> None:
         try:
