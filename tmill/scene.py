@@ -176,9 +176,10 @@ SECTIONS: dict[str, list[Key]] = {
         Key(
             "guard_overlap",
             "float",
-            0.3,
+            0.5,
             "",
-            "stop when an overlap exceeds this fraction of the smaller radius",
+            "stop when an overlap exceeds this fraction of the smaller radius "
+            "(impacts at 250 cm/s reach ~0.3)",
             lo=0.0,
             lo_open=True,
             hi=2.0,
