@@ -9,6 +9,7 @@ checkpoint and exits 130; ``resume=True`` continues from it bitwise identically.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import fcntl
 import os
 import signal
@@ -26,7 +27,7 @@ from tmill import __version__
 from tmill.engine.triggers import At, Every
 from tmill.errors import OutputError, RunFileError, SimulationError
 from tmill.frame import Frame
-from tmill.io.runfile import RunMeta, RunWriter
+from tmill.io.runfile import RunMeta, RunWriter, check_writable
 from tmill.scene import Scene, load_scene
 
 
@@ -166,31 +167,24 @@ def execute(
 ) -> RunReport:
     """Run a scene into ``out`` (HDF5). ``on_frame(frame)`` is called after each recorded frame
     (the renderer uses it). With ``resume=True`` the scene is read from ``out`` itself."""
-    from tmill.engine.simulation import Simulation
-
     out = Path(out)
-    lock: _Lock | None = None
     if resume:
         scene = _scene_from_run(out)
     elif not isinstance(scene, Scene):
         scene = load_scene(scene)
     if not resume:
+        # Refused here, before Taichi starts, rather than when the writer opens the file.
         parent = out.parent if str(out.parent) else Path(".")
-        if out.exists() and not overwrite:
-            raise OutputError(f"{out}: already exists; pass --overwrite to replace it or choose "
-                              "another --out")
-        if not parent.is_dir():
+        if not parent.is_dir() and not out.exists():
             try:
                 parent.mkdir(parents=True, exist_ok=True)
             except OSError as exc:
                 raise OutputError(f"{out}: cannot create directory {parent} ({exc.strerror}); "
                                   "choose another --out") from None
-        if not os.access(parent, os.W_OK):
-            raise OutputError(f"{out}: directory {parent} is not writable; choose another --out")
+        check_writable(out, overwrite)
     lock = _Lock(out)
     try:
-        return _execute_locked(scene, out, overwrite, resume, progress, arch, threads, on_frame,
-                               Simulation)
+        return _execute_locked(scene, out, overwrite, resume, progress, arch, threads, on_frame)
     finally:
         lock.release()
 
@@ -203,12 +197,13 @@ def _scene_from_run(out: Path) -> Scene:
             raise RunFileError(f"{out}: this run is already complete; nothing to resume")
         data = rf.scene
         source = rf.meta.get("scene_source", "")
-    scene = load_scene(data)
-    return Scene(**{**scene.__dict__, "source": source})
+    return dataclasses.replace(load_scene(data), source=source)
 
 
-def _execute_locked(scene, out, overwrite, resume, progress, arch, threads, on_frame, Simulation):
+def _execute_locked(scene, out, overwrite, resume, progress, arch, threads, on_frame):
     import taichi as ti
+
+    from tmill.engine.simulation import Simulation
 
     ckpt_path = checkpoint_path(out)
     sim = Simulation(scene, arch=arch, threads=threads)

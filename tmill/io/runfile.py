@@ -62,7 +62,8 @@ class RunMeta:
     extra: dict[str, Any] = field(default_factory=dict)
 
 
-def _check_writable(path: Path, overwrite: bool) -> None:
+def check_writable(path: Path, overwrite: bool) -> None:
+    """Refuse an existing output (without ``overwrite``) or an unwritable directory."""
     if path.exists() and not overwrite:
         raise OutputError(f"{path}: already exists; pass --overwrite to replace it or choose --out")
     parent = path.parent if str(path.parent) else Path(".")
@@ -91,7 +92,7 @@ class RunWriter:
         versions: dict[str, str] | None = None,
     ) -> None:
         self.path = Path(path)
-        _check_writable(self.path, overwrite)
+        check_writable(self.path, overwrite)
         unknown = set(quantities) - set(GRAIN_SERIES)
         if unknown:
             raise ValueError(f"unknown quantities {sorted(unknown)}")
