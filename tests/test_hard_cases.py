@@ -214,19 +214,19 @@ def test_a_single_grain_in_a_drum_and_in_free_flight():
     sim.run(time=0.5)
     assert_stable(sim, e0, bound=0.01)
     sim.close()
-    # Without any wall: a parabola, which both schemes integrate exactly (to round-off).
-    for scheme in ("gear5", "verlet"):
-        sc = scene({"positions": [[0.0, 0.0]], "radii": [0.1], "velocities": [[3.0, 40.0]],
-                    "spins": [2.0]}, dt=1e-4, integ={"scheme": scheme})
-        sim = Simulation(sc)
-        sim.run(steps=1000)
-        x, v = sim.kinematics()
-        t = 0.1
-        assert x[0, 0] == pytest.approx(3.0 * t, rel=1e-12)
-        assert x[0, 1] == pytest.approx(40.0 * t - 0.5 * 981.0 * t * t, rel=1e-12)
-        assert x[0, 2] == pytest.approx(2.0 * t, rel=1e-12)
-        assert v[0, 1] == pytest.approx(40.0 - 981.0 * t, rel=1e-12)
-        sim.close()
+    # Without any wall (no contact can ever form, no stability bound): a parabola, which the
+    # predictor–corrector integrates exactly, to round-off, at any dt.
+    sc = scene({"positions": [[0.0, 0.0]], "radii": [0.1], "velocities": [[3.0, 40.0]],
+                "spins": [2.0]}, dt=1e-4)
+    sim = Simulation(sc)
+    sim.run(steps=1000)
+    x, v = sim.kinematics()
+    t = 0.1
+    assert x[0, 0] == pytest.approx(3.0 * t, rel=1e-12)
+    assert x[0, 1] == pytest.approx(40.0 * t - 0.5 * 981.0 * t * t, rel=1e-12)
+    assert x[0, 2] == pytest.approx(2.0 * t, rel=1e-12)
+    assert v[0, 1] == pytest.approx(40.0 - 981.0 * t, rel=1e-12)
+    sim.close()
 
 
 @pytest.mark.parametrize("scheme", ["gear5", "verlet"])

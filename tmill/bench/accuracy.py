@@ -722,10 +722,11 @@ def recommend(res: dict[str, Any]) -> dict[str, Any]:
     smaller dt (errors are not monotone in dt, see the report) and at which the drum's energy
     ledger, where measured, closes; its cost, and the cheapest."""
     dts = sorted(res["plan"]["dts"])
-    # A dt at which the drum's energy ledger fails (friction chattering, see the report) is out,
-    # however small its contact-level errors.
+    # A dt at which Gear's drum ledger fails is out, however small its contact-level errors:
+    # Gear's converged residual is ≤ 10⁻⁵, so a failure marks the friction chatter (see the
+    # report). Verlet's residual is its smooth first-order error, judged by the drum target.
     broken = {(r["scheme"], _k(r["dt"])) for r in res["drum"]["runs"]
-              if r["ledger"]["relative_residual"] is not None
+              if r["scheme"] != "verlet" and r["ledger"]["relative_residual"] is not None
               and abs(r["ledger"]["relative_residual"]) > LEDGER_TOL}
     out: dict[str, Any] = {}
     for tol in TARGETS:
@@ -746,9 +747,12 @@ def recommend(res: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-#: Drum-level target: every paper statistic within this many σ_Δ of the reference, the energy
-#: ledger closed to LEDGER_TOL per revolution, and contact-level errors ≤ DRUM_CONTACT_TOL.
-Z_TOL, LEDGER_TOL, DRUM_CONTACT_TOL = 2.0, 1e-3, 1e-2
+#: Drum-level target: every paper statistic within Z_TOL σ_Δ of the reference, the energy ledger
+#: closed to LEDGER_TOL per revolution, and contact-level errors ≤ DRUM_CONTACT_TOL. Z_TOL = 3:
+#: σ comes from six runs and five statistics are compared, so |z| ≈ 2–3 happens by chance
+#: (Student t, 5 degrees of freedom: P(|t| > 3) ≈ 3 % per statistic, ~14 % for the largest of
+#: five); a real effect (Gear at 10 µs) shows as 6–7 σ.
+Z_TOL, LEDGER_TOL, DRUM_CONTACT_TOL = 3.0, 1e-3, 1e-2
 
 
 def recommend_drum(res: dict[str, Any], comp: dict[str, Any]) -> dict[str, Any]:
@@ -786,6 +790,15 @@ def _series(res: dict[str, Any], key: str, dts: list[float], f: Callable[[float]
     return xs, ys, ss
 
 
+def _ticks(ax: Any) -> None:
+    """Plain decade labels on log axes: matplotlib's minor labels (3×10⁰ 4×10⁰ …) collide."""
+    from matplotlib.ticker import NullFormatter
+
+    for axis in (ax.xaxis, ax.yaxis):
+        if axis.get_scale() == "log":
+            axis.set_minor_formatter(NullFormatter())
+
+
 def _loglog(ax: Any, res: dict[str, Any], dts: list[float], getter: Callable, title: str,
             ylabel: str, annotate: bool = False) -> None:
     for s in SCHEMES:
@@ -802,6 +815,7 @@ def _loglog(ax: Any, res: dict[str, Any], dts: list[float], getter: Callable, ti
     ax.set_ylabel(ylabel, fontsize=8)
     ax.grid(True, which="both", alpha=0.3)
     ax.tick_params(labelsize=7)
+    _ticks(ax)
 
 
 def write_plots(out: Path, res: dict[str, Any]) -> list[str]:
@@ -832,6 +846,7 @@ def write_plots(out: Path, res: dict[str, Any]) -> list[str]:
         ax.set_xlabel(f"steps per contact  t_c/dt  (t_c = {tc:.3g} s)", fontsize=8)
         ax.grid(True, which="both", alpha=0.3)
         ax.tick_params(labelsize=7)
+        _ticks(ax)
     axs[0].legend(fontsize=7)
     fig.suptitle("Cost of the 800-grain drum at Ω = 10 rad/s", fontsize=10)
     fig.tight_layout()
@@ -902,6 +917,7 @@ def write_plots(out: Path, res: dict[str, Any]) -> list[str]:
         ax.legend(fontsize=5, ncol=2)
         ax.grid(True, which="both", alpha=0.3)
         ax.tick_params(labelsize=7)
+        _ticks(ax)
         _loglog(axs[1], res, dts, lambda key, dt: max(
             ((_get(res, "impacts", key, dt, ck) or {}).get("et_max") or 0.0)
             for ck in res["impacts"]), "oblique: max |ε_t − reference| over g_t/g_n, both "
@@ -956,6 +972,7 @@ def write_plots(out: Path, res: dict[str, Any]) -> list[str]:
             ax.set_xlabel("cost: wall s per simulated s", fontsize=8)
             ax.grid(True, which="both", alpha=0.3)
             ax.tick_params(labelsize=7)
+            _ticks(ax)
         axs.flat[0].legend(fontsize=6)
         ax = axs.flat[5]
         for s in SCHEMES:
@@ -964,11 +981,14 @@ def write_plots(out: Path, res: dict[str, Any]) -> list[str]:
             pts = sorted((c["s_per_sim_s"], v) for c, v in pts if c and v > 0)
             if pts:
                 ax.loglog(*zip(*pts, strict=True), "o-", color=COLOURS[s.key], ms=4, label=s.label)
-        ax.set_title("energy ledger: |W − ΔE − D| / W per revolution", fontsize=9)
+        ax.set_title("energy ledger: |W − ΔE − D| / W, worst revolution", fontsize=9)
         ax.set_xlabel("cost: wall s per simulated s", fontsize=8)
         ax.grid(True, which="both", alpha=0.3)
         ax.tick_params(labelsize=7)
-        fig.suptitle("800-grain drum, Ω = 10 rad/s, one revolution per run", fontsize=10)
+        _ticks(ax)
+        turns = res["plan"]["drum_frames"] * res["plan"]["frame_time"] * 10.0 / (2 * math.pi)
+        fig.suptitle(f"800-grain drum, Ω = 10 rad/s, {turns:.2g} revolutions per run; band: "
+                     "reference ± 2σ (one run)", fontsize=10)
         fig.tight_layout()
         fig.savefig(out / "drum.png", dpi=130)
         plt.close(fig)
@@ -1009,20 +1029,21 @@ def write_report(out: Path, res: dict[str, Any]) -> Path:
         "drum (R = 0.05 cm, disc masses); **S = t_c/dt** is the number of steps per such "
         "contact (larger grains and wall contacts last up to 3× longer). **Cost** is measured "
         "on the 800-grain drum in steady rotation at Ω = 10 rad/s (µs per step, median of "
-        f"{plan['timing_repeats']} timed segments of ≥ 1000 steps and ≥ "
-        f"{plan['timing_span']:g} s simulated, one serial CPU thread, the scene's kernel without "
-        "the dissipation ledger); the plots use wall seconds per simulated second = (s per "
-        "step)/dt. The machine has 2 cores shared with other jobs; the fastest segment is "
-        "reported because contention only adds time, but costs still carry ~10 % noise.\n")
+        f"{plan['timing_repeats']} rounds, each timing one segment of ≥ 3000 steps and ≥ "
+        f"{plan['timing_span']:g} s simulated of every configuration in turn, one serial CPU "
+        "thread, the scene's kernel without the dissipation ledger); the plots use wall seconds "
+        "per simulated second = (s per step)/dt. The machine has 2 cores shared with other "
+        "jobs; the fastest of the rounds is reported because contention only adds time, and "
+        "interleaving spreads a burst of it over all configurations.\n")
 
     # Headline table.
     add("## Headline\n")
     add("Worst errors over every case of the study (all radii, speeds and touch phases; both "
         "the unclamped and the clamped normal force). e_n, t_c, ξ_max, incline: relative; ε_t: "
         "absolute, against the RK4 reference; drift: conservative gas per 10⁵ steps; drum: the "
-        "largest |Δ|/σ_Δ of the five paper statistics against the reference run (σ_Δ from the "
-        "seed spread; < 2 means indistinguishable from noise) and the energy-ledger residual "
-        "per revolution.\n")
+        "largest |Δ|/σ_Δ of the five paper statistics against the reference runs (σ_Δ from the "
+        "seed spread; up to ~3 is noise, see below) and the energy-ledger residual for the "
+        "worst revolution. Blank: not run in the drum.\n")
     add("| scheme | dt (s) | S | µs/step | s per sim. s | e_n | t_c | ξ_max | ε_t | incline | "
         "drift | drum max |z| | ledger |")
     add("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
@@ -1119,6 +1140,11 @@ def write_report(out: Path, res: dict[str, Any]) -> Path:
                 "g_t/g_n = 0.01). For two discs the normal turns during contact; at g_n = 1 cm/s "
                 "and g_t/g_n = 50 this already moves ε_t by ~10⁻², which is why the limits are "
                 "checked at 0.01 cm/s (notes §3).\n")
+        add("The ε_t error is first order for the same reason as e_n's: friction acts for a "
+            "whole number of steps, and in the sticking regime each step more or less changes "
+            "ε_t by a factor exp(±3γ_T dt) (±4.5 % at 5 µs); which way it rounds depends on the "
+            "touch phase and on t_c/dt, so the error is not monotone in dt and averages out "
+            "over many contacts.\n")
 
     if res["incline"]:
         add("## Disc on an incline (notes §4) and energy drift of a conservative gas\n")
@@ -1144,7 +1170,13 @@ def write_report(out: Path, res: dict[str, Any]) -> Path:
             "(by 2.6·10⁻⁶ per step at ω₀Δt = 0.28), so energy grows slowly; c₀ = 3/16 is stable "
             "up to ω₀Δt = 0.31 and loses energy instead. With the paper's dashpot (damping ratio "
             "β/ω₀ ≥ 0.014) both are stable up to ω₀Δt ≈ 0.7, far beyond the scene's bound of "
-            "0.30. Verlet is symplectic: no drift, a bounded oscillation instead.\n")
+            "0.30. Verlet is symplectic: no drift, a bounded oscillation instead. In the gas "
+            "these systematic effects are small next to the random one: the force's slope "
+            "jumps at touch (F = Yξ), so each undamped collision adds a first-order energy "
+            "error of either sign and the energy random-walks (the drift changes sign from one "
+            "dt to the next); only at 7–10 µs does Gear c₀ = 3/20 gain systematically. The "
+            "incline errors are round-off: a disc under constant forces is integrated exactly "
+            "by all three schemes.\n")
 
     if comp["runs"]:
         add("## The drum: the paper's statistics and the energy ledger\n")
@@ -1190,21 +1222,32 @@ def write_report(out: Path, res: dict[str, Any]) -> Path:
         add("")
         bad = [r for r in res["drum"]["runs"] if r["ledger"]["relative_residual"] is not None
                and abs(r["ledger"]["relative_residual"]) > LEDGER_TOL]
-        if bad:
-            add("Where the ledger does not close ("
-                + ", ".join(sorted({f"{label[r['scheme']]} at dt = {r['dt']:.3g} s"
-                                    for r in bad})) + ") the booked tangential dissipation "
-                "is several times too large. The cause is a stability limit that the scene's "
-                "bound (normal stiffness only) does not see: sticking friction is a force "
-                "proportional to velocity, with rate λ = 3γ_T per contact (a multiple of it for "
-                "a grain held by several sticking contacts), and Gear's predictor–corrector is "
-                "stable for such a force only while λΔt < 0.164 (both c₀; Verlet, which "
-                "evaluates it at the half-step velocity, up to λΔt = 2). Beyond it the friction "
-                "chatters between ±μF_N: nothing blows up and no guard fires, but creep speeds "
-                "and the dissipation are wrong (shown on one disc in tests/test_hard_cases.py::"
-                "test_stiff_friction_limits_gear_but_not_verlet). With γ_T = 3000 /s a single "
-                "contact reaches the limit at dt = 18 µs, a grain with three sticking contacts "
-                "at ~6 µs.\n")
+        gear_bad = sorted({f"{label[r['scheme']]} at {r['dt']:.3g} s" for r in bad
+                           if r["scheme"] != "verlet"})
+        verlet = sorted(((r["dt"], r["ledger"]["relative_residual"]) for r in res["drum"]["runs"]
+                         if r["scheme"] == "verlet"), reverse=True)
+        if gear_bad:
+            add("**Gear's ledger fails at large dt** (" + ", ".join(gear_bad) + "): the booked "
+                "tangential dissipation is several times too large. The cause is a stability "
+                "limit that the scene's bound (normal stiffness only) does not see: sticking "
+                "friction is a force proportional to velocity, with rate λ = 3γ_T per contact (a "
+                "multiple of it for a grain held by several sticking contacts), and Gear's "
+                "predictor–corrector is stable for such a force only while λΔt < 0.164 (both "
+                "c₀; Verlet, which evaluates it at the half-step velocity, up to λΔt = 2). "
+                "Beyond it the friction chatters between ±μF_N: nothing blows up and no guard "
+                "fires, but creep speeds and the dissipation are wrong (shown on one disc in "
+                "tests/test_hard_cases.py::test_stiff_friction_limits_gear_but_not_verlet), and "
+                "at 10 µs the flow itself changes (the centre-of-mass angle moves by 6–7 σ). "
+                "With γ_T = 3000 /s one contact reaches the limit at dt = 18 µs, a grain with "
+                "three sticking contacts at ~6 µs; 7 µs is the onset, 5 µs is clear of it "
+                "(residual 10⁻⁵, converging at high order below).\n")
+        if verlet:
+            add("**Verlet's ledger residual is first order in dt** ("
+                + ", ".join(f"{_e(v, '+.1e')} at {d:.3g} s" for d, v in verlet) + "): it "
+                "evaluates the dashpot and the friction at the half-step velocity, so what it "
+                "books as dissipated differs from the energy it removes by O(dt), the same "
+                "first-order error as in its contact time. No instability: its statistics stay "
+                "within noise.\n")
 
     add("## Recommendation\n")
     for tol, r in rec.items():
@@ -1227,7 +1270,7 @@ def write_report(out: Path, res: dict[str, Any]) -> Path:
                          f"{_e(x['z_max'], '.1f')}, ledger {_e(x['ledger'], '+.0e')}, contact "
                          f"{_e(x['contact'], '.0e')})")
         b = drum_rec["best"]
-        add(f"- **drum: paper statistics within {Z_TOL:g} σ of the reference, ledger closed to "
+        add(f"- **drum: paper statistics within {Z_TOL:g} σ_Δ of the reference, ledger closed to "
             f"{LEDGER_TOL:g} per revolution, contact-level errors ≤ {DRUM_CONTACT_TOL:g}**: "
             + "; ".join(cells) + (f" → cheapest: **{label[b['scheme']]} at dt = {b['dt']:.3g} "
                                   f"s**." if b else "."))
@@ -1268,11 +1311,14 @@ def recommendation_text(res: dict[str, Any], comp: dict[str, Any], rec: dict[str
     b = recommend_drum(res, comp)["best"]
     if b and c.get("s_per_sim_s"):
         gain = c["s_per_sim_s"] / b["cost"]
-        if (b["scheme"], _k(b["dt"])) == (DEFAULT.key, _k(DEFAULT_DT)) or gain < 1.2:
+        if (b["scheme"], _k(b["dt"])) == (DEFAULT.key, _k(DEFAULT_DT)):
+            parts.append("The cheapest configuration that meets the drum-level target is the "
+                         "default itself, so the measurements support keeping it.")
+        elif gain < 1.2:
             parts.append(f"The cheapest configuration that meets the drum-level target is "
-                         f"{label[b['scheme']]} at dt = {b['dt']:.3g} s; the default is within "
-                         f"{100 * (gain - 1):.0f} % of it, so the measurements support keeping "
-                         "the default.")
+                         f"{label[b['scheme']]} at dt = {b['dt']:.3g} s; the default costs only "
+                         f"{100 * (gain - 1):.0f} % more, so the measurements support keeping "
+                         "it.")
         else:
             parts.append(f"The cheapest configuration that meets the drum-level target is "
                          f"{label[b['scheme']]} at dt = {b['dt']:.3g} s, {gain:.1f}× cheaper "
