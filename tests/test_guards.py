@@ -45,7 +45,7 @@ frame_interval = 0.005
 """
 
 # 3000 cm/s into the drum wall: the overlap needed to stop it (v/ω₀ ≈ 0.3 cm) is far beyond
-# guard_overlap × R = 0.03 cm, whatever the time step.
+# guard_overlap × R (0.05 cm at the default 0.5), whatever the time step.
 OVERLAP_SCENE = f"""name = "overlap"
 [grains]
 positions = [[0.0, 0.0]]

@@ -1,8 +1,8 @@
 """Numerical stability on hard cases.
 
 "Stable" means, in every test: no NaN; every overlap below a stated bound (a fraction of the
-smaller radius, well below the engine's guard of 0.3); no grain outside the drum; the mechanical
-energy never exceeds what it started with plus the work the drum did (W, erg), up to the
+smaller radius, well below the engine's guard, 0.5 by default); no grain outside the drum; the
+mechanical energy never exceeds what it started with plus the work the drum did (W, erg), up to the
 integration error; and, where the scene should come to rest, it does. Scenes are small so the
 whole file runs in about a minute.
 """
@@ -58,7 +58,7 @@ def assert_stable(sim: Simulation, e0: float, bound: float = 0.05, rel: float = 
 
 def test_head_on_at_100_cm_per_s():
     """Pairs and a wall impact at 100 cm/s at the default dt: overlap 7 % of R (the guard is at
-    30 %), e_n and ξ_max as exact as at 10 cm/s (the law is linear)."""
+    50 %), e_n and ξ_max as exact as at 10 cm/s (the law is linear)."""
     items = [Impact("pair", 0.05, 0.05, 100.0), Impact("pair", 0.05, 0.11, 100.0),
              Impact("wall", 0.05, 0.0, 100.0), Impact("pair", 0.05, 0.05, 10.0)]
     rs = impacts(items, 5e-6)

@@ -28,7 +28,7 @@ after 6·10⁴ steps, with the default c0 = 3/20 after 2.7·10⁵ steps (Gear wi
 energy in undamped oscillations, see docs/accuracy.md); damped contacts never do.
 
 Escape guard — a grain whose centre lies outside the drum (or behind a straight wall) has
-escaped. With the default ``guard_overlap`` = 0.3 the overlap guard always fires first (the
+escaped. With any ``guard_overlap`` < 1 (the default is 0.5) the overlap guard fires first (the
 centre is outside only once the overlap exceeds the radius), but ``guard_overlap`` may be set up
 to 2, and a very soft wall lets a grain sink through without any step being violent.
 """
