@@ -8,8 +8,8 @@ import math
 
 import numpy as np
 import pytest
-from helpers import assert_one_line_error
 
+from helpers import assert_one_line_error
 from tmill.validation import exact
 from tmill.validation.reference import reference_impacts
 

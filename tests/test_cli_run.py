@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import pytest
-from helpers import SCENES, assert_one_line_error
 
+from helpers import SCENES, assert_one_line_error
 from tmill.io import RunFile
 
 SMALL = SCENES / "tests" / "small-mill.toml"

@@ -2,33 +2,15 @@
 
 from __future__ import annotations
 
-import h5py
-import numpy as np
 import pytest
-from helpers import SCENES
 
+from helpers import SCENES, assert_same_datasets
 from tmill import runner
 from tmill.engine.simulation import Simulation
 from tmill.io import RunFile
 from tmill.scene import load_scene
 
 SMALL = SCENES / "tests" / "small-mill.toml"
-
-
-def datasets(path) -> dict[str, np.ndarray]:
-    out: dict[str, np.ndarray] = {}
-    with h5py.File(path, "r") as f:
-        f.visititems(lambda name, obj: out.__setitem__(name, obj[...])
-                     if isinstance(obj, h5py.Dataset) else None)
-    return out
-
-
-def assert_same_datasets(a, b) -> None:
-    da, db = datasets(a), datasets(b)
-    assert da.keys() == db.keys()
-    for k in da:
-        assert da[k].dtype == db[k].dtype and da[k].shape == db[k].shape, k
-        assert da[k].tobytes() == db[k].tobytes(), f"dataset {k} differs"
 
 
 @pytest.fixture(scope="module")

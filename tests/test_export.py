@@ -7,8 +7,8 @@ import re
 
 import numpy as np
 import pytest
-from helpers import SCENES, assert_one_line_error
 
+from helpers import SCENES, assert_one_line_error
 from tmill.bench import lammps as lx
 from tmill.scene import load_scene
 

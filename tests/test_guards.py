@@ -13,8 +13,8 @@ import re
 
 import numpy as np
 import pytest
-from helpers import assert_one_line_error
 
+from helpers import assert_one_line_error
 from tmill.engine.guards import AnyOf, EnergyGuard, guard_operations
 from tmill.engine.simulation import Simulation
 from tmill.engine.triggers import At, Every

@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from helpers import SCENES
 
+from helpers import SCENES
 from tmill import runner
 from tmill.io import RunFile
 

@@ -18,8 +18,8 @@ import sys
 from pathlib import Path
 
 import pytest
-from helpers import ROOT
 
+from helpers import ROOT
 from tmill.cli import build_parser
 from tmill.scene import load_scene, parse_override
 

@@ -21,29 +21,13 @@ import h5py
 import numpy as np
 import pytest
 
-from helpers import SCENES, assert_one_line_error
+from helpers import SCENES, assert_one_line_error, assert_same_datasets
 from tmill.io import RunFile
 
 SMALL = SCENES / "tests" / "small-mill.toml"
 # 20 frames (36 000 steps, a few seconds), a checkpoint at every frame so SIGKILL can resume.
 SETS = ["--set", "run.measure_time=0.1", "--set", "output.checkpoint_interval=0"]
 RNG = np.random.default_rng(20261213)
-
-
-def datasets(path) -> dict[str, np.ndarray]:
-    out: dict[str, np.ndarray] = {}
-    with h5py.File(path, "r", locking=False) as f:
-        f.visititems(lambda name, obj: out.__setitem__(name, obj[...])
-                     if isinstance(obj, h5py.Dataset) else None)
-    return out
-
-
-def assert_same_datasets(a, b) -> None:
-    da, db = datasets(a), datasets(b)
-    assert da.keys() == db.keys()
-    for k in da:
-        assert da[k].dtype == db[k].dtype and da[k].shape == db[k].shape, k
-        assert da[k].tobytes() == db[k].tobytes(), f"dataset {k} differs"
 
 
 def assert_consistent_prefix(path: Path, ref: Path) -> int:
@@ -66,8 +50,8 @@ def tmill(*args, **kw) -> subprocess.Popen:
 
 
 def run(*args, timeout=300, **kw) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "tmill", "run", *map(str, args)], capture_output=True,
-                          text=True, timeout=timeout, **kw)
+    return subprocess.run([sys.executable, "-m", "tmill", "run", *map(str, args)],
+                          capture_output=True, text=True, timeout=timeout, **kw)
 
 
 def wait_for(path: Path, proc: subprocess.Popen, timeout: float = 120) -> None:

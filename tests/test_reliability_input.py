@@ -25,7 +25,7 @@ from hypothesis import strategies as st
 from helpers import SCENES, assert_one_line_error
 from tmill import cli
 from tmill.errors import SceneError
-from tmill.scene import load_scene
+from tmill.scene import SECTIONS, load_scene
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -114,8 +114,7 @@ BAD_VALUES = st.one_of(
     st.text(max_size=8),
 )
 TOP_PATHS = [(t, k) for t, tbl in resolved_small().items() if isinstance(tbl, dict) for k in tbl]
-SCHEMA_PATHS = [(t, k.name) for t, keys in __import__("tmill.scene", fromlist=["x"]).SECTIONS.items()
-                if t != "wall" for k in keys]
+SCHEMA_PATHS = [(t, k.name) for t, keys in SECTIONS.items() if t != "wall" for k in keys]
 
 
 @st.composite
@@ -337,7 +336,7 @@ def test_unreadable_study_files(tmp_path, capsys, raw):
     assert rc == 2 and len(lines) == 1 and "Traceback" not in cap.err, (rc, cap.err)
 
 
-# -- analyze / render on damaged and foreign files ---------------------------------------------------
+# -- analyze / render on damaged and foreign files ----------------------------------------------
 @pytest.fixture(scope="module")
 def good_run(tmp_path_factory):
     from tmill import runner
@@ -386,7 +385,8 @@ def test_damaged_run_files(good_run, tmp_path, capsys, command):
     failures = []
     for label, path in damaged_files(good_run, tmp_path).items():
         args = ([command, str(path), "--quiet"] if command == "analyze" else
-                [command, str(path), "--snapshot", "0", "--out", str(tmp_path / f"{path.stem}.png")])
+                [command, str(path), "--snapshot", "0", "--out",
+                 str(tmp_path / f"{path.stem}.png")])
         with watchdog():
             try:
                 rc = cli.main(args)

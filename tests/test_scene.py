@@ -6,8 +6,8 @@ import math
 
 import numpy as np
 import pytest
-from helpers import ROOT, SCENES
 
+from helpers import ROOT, SCENES
 from tmill.errors import SceneError
 from tmill.scene import load_scene, schema_markdown
 

@@ -16,8 +16,8 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
-from helpers import SCENES, assert_one_line_error
 
+from helpers import SCENES, assert_one_line_error
 from tmill.errors import SceneError
 from tmill.frame import Contacts, Frame
 from tmill.io.runfile import RunFile, RunMeta, RunWriter
