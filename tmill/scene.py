@@ -319,13 +319,15 @@ class Scene:
 # ----------------------------------------------------------------------------------------------
 
 
-def _read_toml(path: Path) -> dict[str, Any]:
+def read_toml(path: Path, kind: str = "scene") -> tuple[dict[str, Any], str]:
+    """Read a UTF-8 TOML file: (data, text). Errors are one-line SceneErrors naming the file;
+    ``kind`` ("scene", "study") only words them."""
     try:
         text = path.read_bytes().decode("utf-8")
     except FileNotFoundError:
-        raise SceneError("file", "no such scene file; check the path", str(path)) from None
+        raise SceneError("file", f"no such {kind} file; check the path", str(path)) from None
     except IsADirectoryError:
-        raise SceneError("file", "is a directory, not a scene file", str(path)) from None
+        raise SceneError("file", f"is a directory, not a {kind} file", str(path)) from None
     except UnicodeDecodeError as exc:
         raise SceneError(
             "file", f"not UTF-8 text (byte {exc.start}); save it as UTF-8", str(path)
@@ -333,9 +335,13 @@ def _read_toml(path: Path) -> dict[str, Any]:
     except OSError as exc:
         raise SceneError("file", f"cannot read ({exc.strerror})", str(path)) from None
     try:
-        data = tomllib.loads(text)
+        return tomllib.loads(text), text
     except tomllib.TOMLDecodeError as exc:
         raise SceneError("toml", f"invalid TOML: {exc}", str(path)) from None
+
+
+def _read_toml(path: Path) -> dict[str, Any]:
+    data, text = read_toml(path)
     data["__source__"] = text
     return data
 

@@ -37,19 +37,13 @@ import itertools
 import json
 import math
 import re
-import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from tmill.errors import SceneError
-from tmill.scene import SECTIONS, TOP_KEYS, Scene, load_scene
+from tmill.scene import SECTIONS, TOP_KEYS, Scene, load_scene, read_toml
 from tmill.schema import REQUIRED, Key, coerce
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
 
 #: Top-level scalar keys of a study file (tables: set, grid, zip).
 STUDY_KEYS: tuple[Key, ...] = (
@@ -132,21 +126,7 @@ class Study:
 
 
 def _read(path: Path) -> tuple[dict[str, Any], str]:
-    try:
-        text = path.read_bytes().decode("utf-8")
-    except FileNotFoundError:
-        raise SceneError("file", "no such study file; check the path", str(path)) from None
-    except IsADirectoryError:
-        raise SceneError("file", "is a directory, not a study file", str(path)) from None
-    except UnicodeDecodeError as exc:
-        raise SceneError("file", f"not UTF-8 text (byte {exc.start}); save it as UTF-8",
-                         str(path)) from None
-    except OSError as exc:
-        raise SceneError("file", f"cannot read ({exc.strerror})", str(path)) from None
-    try:
-        return tomllib.loads(text), text
-    except tomllib.TOMLDecodeError as exc:
-        raise SceneError("toml", f"invalid TOML: {exc}", str(path)) from None
+    return read_toml(path, kind="study")
 
 
 def _flatten(table: dict[str, Any], prefix: str, where: str | None) -> dict[str, Any]:
