@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from tmill.errors import OutputError
+from tmill.io.runfile import check_writable
 
 #: x264 rate factor and preset. These flat-coloured pictures show no visible artefacts at CRF 20;
 #: "superfast" encodes an 800×800 frame in ~11 ms on one core here (veryfast: ~23 ms, which made
@@ -26,15 +27,9 @@ PRESET = "superfast"
 
 def check_output(path: Path, overwrite: bool) -> None:
     """Refuse to replace ``path`` unless ``overwrite``; its directory must exist, writable."""
-    if path.exists() and not overwrite:
-        raise OutputError(f"{path}: already exists; pass --overwrite to replace it")
     if path.exists() and path.is_dir():
         raise OutputError(f"{path}: is a directory; give a file name")
-    parent = path.parent if str(path.parent) else Path(".")
-    if not parent.is_dir():
-        raise OutputError(f"{path}: directory {parent} does not exist; create it first")
-    if not os.access(parent, os.W_OK):
-        raise OutputError(f"{path}: directory {parent} is not writable")
+    check_writable(path, overwrite)
 
 
 def write_png(path: Path, image: np.ndarray, overwrite: bool = False, small: bool = True) -> None:
