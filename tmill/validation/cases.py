@@ -160,6 +160,19 @@ class InclineResult:
     slip_speed: float  # |g_t| at the end, cm/s
 
 
+def _velocities_after_transient(sim, duration: float, dt: float):
+    """Run ``duration`` s; return the velocities (N, 3) at 1/4 and at the end of it, and the
+    time between them (s). The first quarter is well past the ~1/(3γ_T) start-up transient."""
+    n1 = int(0.25 * duration / dt)
+    n2 = int(duration / dt)
+    sim.run(steps=n1)
+    _x, v1 = sim.kinematics()
+    sim.run(steps=n2 - n1)
+    _x, v2 = sim.kinematics()
+    sim.close()
+    return v1, v2, (n2 - n1) * dt
+
+
 def incline(theta_deg: float, mu: float, radius: float = 0.1, g: float = 981.0,
             duration: float = 0.02, dt: float = 2e-6, scheme: str = "gear5",
             c0: float = 0.15) -> InclineResult:
@@ -175,15 +188,7 @@ def incline(theta_deg: float, mu: float, radius: float = 0.1, g: float = 981.0,
     sc = _scene({"positions": [pos.tolist()], "radii": [radius], "allow_overlap": True},
                 dt, scheme, c0, {"mu": mu}, [{"point": [0.0, 0.0], "normal": nrm.tolist()}], g=g,
                 engine={"steps_per_call": 1000})
-    sim = Simulation(sc)
-    n1 = int(0.25 * duration / dt)  # well past the ~1/(3γ_T) transient
-    n2 = int(duration / dt)
-    sim.run(steps=n1)
-    _x, v1 = sim.kinematics()
-    sim.run(steps=n2 - n1)
-    _x, v2 = sim.kinematics()
-    sim.close()
-    span = (n2 - n1) * dt
+    v1, v2, span = _velocities_after_transient(Simulation(sc), duration, dt)
     acc = float((v2[0, :2] - v1[0, :2]) @ down) / span
     spin = abs(float(v2[0, 2] - v1[0, 2])) / span
     # Contact point at −R n: its velocity is v + ω ẑ × (−R n); slip along the slope.
@@ -411,15 +416,7 @@ def inclines(theta_roll: float = 10.0, theta_slide: float = 30.0, mu: float = 0.
         frames.append((nrm, np.array([-math.cos(th), -math.sin(th)])))
     sc = _scene({"positions": pos, "radii": [radius, radius], "allow_overlap": True},
                 dt, scheme, c0, {"mu": mu}, walls, g=g, engine={"steps_per_call": 5000})
-    sim = Simulation(sc)
-    n1 = int(0.25 * duration / dt)
-    n2 = int(duration / dt)
-    sim.run(steps=n1)
-    _x, v1 = sim.kinematics()
-    sim.run(steps=n2 - n1)
-    _x, v2 = sim.kinematics()
-    sim.close()
-    span = (n2 - n1) * dt
+    v1, v2, span = _velocities_after_transient(Simulation(sc), duration, dt)
     res = []
     for q, (nrm, down) in enumerate(frames):
         acc = float((v2[q, :2] - v1[q, :2]) @ down) / span
