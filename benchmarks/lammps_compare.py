@@ -77,24 +77,9 @@ def git_commit() -> str:
 def prepared(n: int, arch: str, threads: int | None):
     """(Simulation at the steady rotating state, its checkpoint, preparation seconds)."""
     from tmill.bench import speed
-    from tmill.engine.simulation import Simulation, scene_digest
 
-    scene = speed.bench_scene(n)
-    sim = Simulation(scene, arch=arch, threads=threads)
-    cache_dir = speed._cache_dir() if hasattr(speed, "_cache_dir") else Path(tempfile.gettempdir())
-    cache = Path(cache_dir) / f"n{n}-{scene_digest(scene)}.npz"
-    t0 = time.perf_counter()
-    prep = 0.0
-    if cache.exists():
-        with np.load(cache) as z:
-            sim.restore({k: z[k] for k in z.files})
-    else:
-        print(f"  N = {n}: preparing the steady state in tmill (settle, spin up; cached) ...",
-              file=sys.stderr, flush=True)
-        sim.steps_per_call = 5000
-        sim.run(steps=scene.settle_steps + scene.spinup_steps)
-        np.savez(cache, **sim.checkpoint())
-        prep = time.perf_counter() - t0
+    sim, prep = speed.prepared(n, arch, threads,
+                               log=lambda msg: print("  " + msg, file=sys.stderr, flush=True))
     return sim, sim.checkpoint(), prep
 
 

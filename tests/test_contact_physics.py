@@ -19,26 +19,30 @@ from tmill.validation import cases, exact
 def test_head_on_collision(clamp, radii, v0):
     r = cases.head_on(radii=radii, v0=v0, steps_per_contact=50, clamp=clamp)
     e = r.exact
-    # Unclamped (the paper's law): 1e-4 as required. Clamped: the force's slope jumps where it
-    # reaches zero, which costs Gear its order at the end of contact; 3e-4 at t_c/50.
-    assert r.restitution == pytest.approx(e.restitution(clamp), rel=3e-4 if clamp else 1e-4)
+    # 1e-4 is the acceptance bound; measured ≤ 3e-6 (the crossing correction, docs/model.md).
+    assert r.restitution == pytest.approx(e.restitution(clamp), rel=1e-4)
     assert r.contact_time == pytest.approx(e.contact_time(clamp), rel=1e-2)
     assert r.max_overlap == pytest.approx(e.max_overlap, rel=5e-3)
     assert r.momentum_error < 1e-12  # pair forces are equal and opposite: round-off only
 
 
-def test_head_on_restitution_at_arbitrary_step_phases():
-    """dt = t_c/50 exactly makes contact onset and release fall at the same phase of a step, and
-    their errors cancel (the test above). At other dt the paper's unclamped dashpot force jumps
-    by m_eff γ_N v at both ends of a contact and the error is first order, O(γ_N Δt), with a
-    sign that depends on the phase: measured over 16 phases at t_c/50: mean 1.5e-4, rms 5e-4,
-    max 9e-4; at t_c/100: mean 1.0e-4, max 4.4e-4. The bounds are those figures with a margin."""
-    errs = []
-    for phase in (0.125, 0.375, 0.625, 0.875):
-        r = cases.head_on(steps_per_contact=50 + phase)
-        errs.append(r.restitution / r.exact.restitution() - 1)
-    assert max(map(abs, errs)) < 1.5e-3
-    assert abs(sum(errs) / len(errs)) < 6e-4
+@pytest.mark.parametrize("clamp", [False, True])
+def test_head_on_restitution_at_arbitrary_step_phases(clamp):
+    """dt = t_c/50 exactly puts onset and release at the same phase of a step, where plain
+    sampling's errors cancel; the acceptance bound 1e-4 must hold at any phase. The phases below
+    are the worst of a 16-phase sweep for plain sampling (1.6e-3 unclamped, 8e-4 clamped); with
+    the crossing correction the sweep's maximum is 2.1e-6 (1.6e-6 clamped)."""
+    for frac in (0.3, 0.6):
+        r = cases.head_on(steps_per_contact=50 + frac, clamp=clamp)
+        assert r.restitution == pytest.approx(r.exact.restitution(clamp), rel=1e-4), frac
+
+
+def test_crossing_correction_is_what_removes_the_phase_error():
+    """Plain sampling (the flag off) at the same phase misses the bound by an order of
+    magnitude: the test above cannot pass by luck of the phase."""
+    r = cases.head_on(steps_per_contact=50.6, contact={},
+                      integrator={"crossing_correction": False})
+    assert abs(r.restitution / r.exact.restitution() - 1) > 5e-4
 
 
 def test_head_on_restitution_does_not_depend_on_speed():
@@ -48,8 +52,10 @@ def test_head_on_restitution_does_not_depend_on_speed():
 
 
 def test_verlet_head_on():
-    r = cases.head_on(scheme="verlet", steps_per_contact=200)
-    assert r.restitution == pytest.approx(r.exact.restitution(), rel=2e-3)
+    r = cases.head_on(scheme="verlet", steps_per_contact=200.3)
+    # Measured 4.4e-6 over phases (1.2e-5 at t_c/50): Verlet's weights are trapezoidal, which the
+    # crossing correction assumes; 1e-4 as for Gear.
+    assert r.restitution == pytest.approx(r.exact.restitution(), rel=1e-4)
     assert r.momentum_error < 1e-12
 
 

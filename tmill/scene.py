@@ -131,6 +131,14 @@ SECTIONS: dict[str, list[Key]] = {
             lo_open=True,
             hi=1.0,
         ),
+        Key(
+            "crossing_correction",
+            "bool",
+            True,
+            "",
+            "correct the step in which a contact starts or ends for the force's jump there "
+            "(docs/model.md); false: plain sampling, first-order in dt",
+        ),
     ],
     "run": [
         Key("settle_time", "float", 0.5, "s", "drum at rest, grains settle (not recorded)", lo=0.0),

@@ -252,7 +252,8 @@ def carry_state(sim: Any, q_src: np.ndarray, dt_src: float, perturb_seed: int = 
     for key in ck:
         if key.startswith("acc_"):
             ck[key] = 0  # a reused simulation starts its ledger afresh
-    ck.update(step=0, q=new, x_ref=new[0, :, :2].copy())
+    # x_prev = x: the carried contacts are old ones, not crossings of the last step.
+    ck.update(step=0, q=new, x_ref=new[0, :, :2].copy(), x_prev=new[0, :, :2].copy())
     sim.restore(ck)
 
 

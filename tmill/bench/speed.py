@@ -33,6 +33,10 @@ class BenchResult:
     prep_seconds: float  # 0 when the prepared state came from the cache
 
 
+#: Bumped whenever the checkpoint layout changes (2: ``x_prev`` for the crossing correction).
+CACHE_VERSION = 2
+
+
 def bench_scene(n: int, base: str | Path | None = None) -> Scene:
     from tmill.paths import scene_path
 
@@ -53,27 +57,41 @@ def _cache_dir() -> Path:
     return p
 
 
-def run_bench(n: int, steps: int = 2000, repeats: int = 5, arch: str = "cpu",
-              threads: int | None = None, use_cache: bool = True) -> BenchResult:
+def prepared(n: int, arch: str = "cpu", threads: int | None = None, use_cache: bool = True,
+             log=None):
+    """``(Simulation, prep_seconds)``: the N-grain bench drum at its steady rotating state.
+
+    The state is prepared once (settle, then spin up; ``log(msg)`` is told first) and cached
+    under ``$TMILL_CACHE/bench`` (default ``~/.cache/tmill``) by scene digest and
+    :data:`CACHE_VERSION`; ``prep_seconds`` is 0 when it came from the cache.
+    """
     from tmill.engine.simulation import Simulation, scene_digest
 
     scene = bench_scene(n)
     sim = Simulation(scene, arch=arch, threads=threads)
-    sim.steps_per_call = steps
-    prep = scene.settle_steps + scene.spinup_steps
-    cache = _cache_dir() / f"n{n}-{scene_digest(scene)}.npz"
-    t0 = time.perf_counter()
+    cache = _cache_dir() / f"n{n}-{scene_digest(scene)}-v{CACHE_VERSION}.npz"
     if use_cache and cache.exists():
         with np.load(cache) as z:
             sim.restore({k: z[k] for k in z.files})
-        prep_s = 0.0
-    else:
-        sim.steps_per_call = 5000
-        sim.run(steps=prep)
-        prep_s = time.perf_counter() - t0
-        if use_cache:
-            np.savez(cache, **sim.checkpoint())
-        sim.steps_per_call = steps
+        return sim, 0.0
+    if log:
+        log(f"N = {n}: preparing the steady state (settle, spin up; cached) ...")
+    t0 = time.perf_counter()
+    sim.steps_per_call = 5000
+    sim.run(steps=scene.settle_steps + scene.spinup_steps)
+    prep_s = time.perf_counter() - t0
+    if use_cache:
+        tmp = cache.with_suffix(".tmp.npz")
+        np.savez(tmp, **sim.checkpoint())
+        tmp.replace(cache)  # a killed preparation leaves no half-written cache
+    return sim, prep_s
+
+
+def run_bench(n: int, steps: int = 2000, repeats: int = 5, arch: str = "cpu",
+              threads: int | None = None, use_cache: bool = True) -> BenchResult:
+    sim, prep_s = prepared(n, arch, threads, use_cache)
+    scene = sim.scene
+    sim.steps_per_call = steps
     sim.run(steps=steps)  # warm-up: compiles nothing new, touches the caches
     times, cpu = [], []
     r0 = sim.rebuilds

@@ -2,11 +2,13 @@
 
 One step, in this fixed order: predict every grain → if some grain moved more than 0.45 × skin
 since the last build, rebuild the Verlet list at the predicted positions → forces (grain pairs,
-drum, straight walls, gravity) → correct every grain → guards (NaN; overlaps are checked where
-they are computed). Inside one call the corrector of a step and the predictor of the next run in
-one pass over the grains. ``advance`` runs K such steps in one serial kernel call: at
-N ≲ 10⁴ on a CPU the ~20 µs launch cost of a kernel would otherwise dominate, and a serial loop
-makes the force summation order, hence the result, bitwise reproducible.
+drum, straight walls, gravity), with the crossing correction for contacts that started or ended
+since the previous force evaluation (contact.py; ``x_prev`` holds the positions of that evaluation)
+→ correct every grain → guards (NaN; overlaps are checked where they are computed). Inside one call
+the corrector of a step and the predictor of the next run in one pass over the grains. ``advance``
+runs K such steps in one serial kernel call: at N ≲ 10⁴ on a CPU the ~20 µs launch cost of a kernel
+would otherwise dominate, and a serial loop makes the force summation order, hence the result,
+bitwise reproducible.
 
 Frame quantities (pressure, contact list) come from ``measure``, which evaluates the same force
 routine at the current state without touching the integration state, so recording frames does
@@ -17,7 +19,7 @@ not change the trajectory.
 
 import taichi as ti
 
-from tmill.engine.contact import make_pair_law
+from tmill.engine.contact import make_crossing_correction, make_pair_law
 from tmill.engine.integrators import make_integrator
 from tmill.engine.neighbours import make_neighbours
 from tmill.engine.spec import Spec
@@ -33,6 +35,10 @@ class Kernels:
         n = spec.n
         dt = spec.dt
         law = make_pair_law(spec)
+        crossing, force_zero = make_crossing_correction(spec, law)
+        crossings = spec.crossing_correction
+        clamp_kinks = crossings and spec.clamp_normal
+        stiffness, gamma_n = spec.stiffness, spec.gamma_n
         predict, correct, velocity = make_integrator(spec, st)
         _cell_of, rebuild, displacement2 = make_neighbours(spec, st)
         q, radius, mass = st.q, st.radius, st.mass
@@ -67,8 +73,52 @@ class Kernels:
             st.n_contacts[None] = k + 1
 
         @ti.func
-        def wall_contact(i, step, xi, ri, vi, nrm, wall_v, code, rec: ti.template()):
-            """Grain i against a wall with inward normal ``nrm``, surface velocity ``wall_v``."""
+        def crossing_fraction(xi, xi_prev):
+            """Fraction of the last step since the overlap crossed zero (linear in between)."""
+            u = 0.0
+            if xi != xi_prev:
+                u = ti.min(ti.max(xi / (xi - xi_prev), 0.0), 1.0)
+            return u
+
+        @ti.func
+        def clamp_kink(xi, xi_prev, vn, gt, meff):
+            """Correction where a clamped force reached (or left) zero since the previous
+            evaluation, at which the contact overlapped (now it may have ended too: the force
+            is extrapolated past ξ = 0). The previous force is taken at the current v_n, exact
+            to first order since the contact force, hence its acceleration, is ~0 there."""
+            dfn, dft = 0.0, 0.0
+            f_now = stiffness * xi - meff * gamma_n * vn
+            f_prev = stiffness * xi_prev - meff * gamma_n * vn
+            if (f_now > 0.0) != (f_prev > 0.0):
+                sign = 1.0 if f_now > 0.0 else -1.0
+                dfn, dft = force_zero(crossing_fraction(f_now, f_prev), sign, vn, gt, meff)
+            return dfn, dft
+
+        @ti.func
+        def pair_kinematics(xi, vi, ri, mi, j, d, dist2):
+            """Normal n (from j to i), tangent t, overlap, v_n, g_t, m_eff and R_j of a pair
+            with centre offset ``d`` (|d|² = ``dist2``), grain i's values passed in."""
+            rj = radius[j]
+            rsum = ri + rj
+            dist = ti.sqrt(dist2)
+            # Coincident centres: any fixed normal keeps the force finite and pushes the pair
+            # apart deterministically.
+            nrm = ti.Vector([1.0, 0.0])
+            if dist > tiny * rsum:
+                nrm = d * (1.0 / dist)
+            vj = velocity(j)
+            mj = mass[j]
+            dv = ti.Vector([vi[0] - vj[0], vi[1] - vj[1]])
+            t = ti.Vector([-nrm[1], nrm[0]])
+            gt = 0.0
+            if ti.static(tangential):
+                gt = dv.dot(t) - (ri * vi[2] + rj * vj[2])
+            return nrm, t, rsum - dist, dv.dot(nrm), gt, mi * mj / (mi + mj), rj
+
+        @ti.func
+        def wall_contact(i, step, xi, xi_prev, ri, vi, nrm, wall_v, code, rec: ti.template()):
+            """Grain i against a wall with inward normal ``nrm``, surface velocity ``wall_v``:
+            overlap ``xi`` now and ``xi_prev`` at the previous force evaluation (cm)."""
             meff = mass[i]
             dv = ti.Vector([vi[0], vi[1]]) - wall_v
             vn = dv.dot(nrm)
@@ -76,13 +126,26 @@ class Kernels:
             gt = 0.0
             if ti.static(tangential):
                 gt = dv.dot(t) - ri * vi[2]
-            fn, ft, pn, pt = law(xi, vn, gt, meff)
+            fn, ft, pn, pt = 0.0, 0.0, 0.0, 0.0
+            touching = xi > 0.0
+            if touching:
+                fn, ft, pn, pt = law(xi, vn, gt, meff)
+                flag_overlap(step, i, xi, ri)
+                if ti.static(rec):
+                    st.pressure[i] += fn
+                    record(i, code, fn, ft)
+            if ti.static(crossings and not rec):
+                if touching != (xi_prev > 0.0):
+                    sign = 1.0 if touching else -1.0
+                    dfn, dft, dpn, dpt = crossing(crossing_fraction(xi, xi_prev), sign, vn,
+                                                  gt, meff)
+                    fn, ft, pn, pt = fn + dfn, ft + dft, pn + dpn, pt + dpt
+                if ti.static(clamp_kinks):
+                    if xi_prev > 0.0:
+                        dfn, dft = clamp_kink(xi, xi_prev, vn, gt, meff)
+                        fn, ft = fn + dfn, ft + dft
             f = fn * nrm + ft * t
             st.force[i] += ti.Vector([f[0], f[1], -ri * ft])
-            st.pressure[i] += fn
-            flag_overlap(step, i, xi, ri)
-            if ti.static(rec):
-                record(i, code, fn, ft)
             return ft, pn, pt
 
         @ti.func
@@ -94,73 +157,89 @@ class Kernels:
             """
             for i in range(n):
                 st.force[i] = ti.Vector([0.0, 0.0, 0.0])
-                st.pressure[i] = 0.0
+                if ti.static(rec):  # pressures are a frame quantity: not summed while stepping
+                    st.pressure[i] = 0.0
             if ti.static(rec):
                 st.n_contacts[None] = 0
             torque = 0.0
             power_n = 0.0
             power_t = 0.0
+            n_cross = 0
             for i in range(n):
                 xi = pos(i)
+                xpi = st.x_prev[i]
                 vi = velocity(i)
                 ri = radius[i]
                 mi = mass[i]
                 # Grain i's own sums stay in registers; they start from what earlier grains'
                 # lists already added, so the summation order (and result) is unchanged.
                 fi = st.force[i]
-                pi = st.pressure[i]
+                pi = 0.0
+                if ti.static(rec):
+                    pi = st.pressure[i]
                 for s in range(st.nb_start[i], st.nb_start[i + 1]):
                     j = st.nb_list[s]
                     d = xi - pos(j)
-                    rj = radius[j]
-                    rsum = ri + rj
+                    rsum = ri + radius[j]
                     dist2 = d.dot(d)
-                    if dist2 < rsum * rsum:
-                        dist = ti.sqrt(dist2)
-                        # Coincident centres: any fixed normal keeps the force finite and
-                        # pushes the pair apart deterministically.
-                        nrm = ti.Vector([1.0, 0.0])
-                        if dist > tiny * rsum:
-                            nrm = d * (1.0 / dist)
-                        overlap = rsum - dist
-                        vj = velocity(j)
-                        mj = mass[j]
-                        meff = mi * mj / (mi + mj)
-                        dv = ti.Vector([vi[0] - vj[0], vi[1] - vj[1]])
-                        vn = dv.dot(nrm)
-                        t = ti.Vector([-nrm[1], nrm[0]])
-                        gt = 0.0
-                        if ti.static(tangential):
-                            gt = dv.dot(t) - (ri * vi[2] + rj * vj[2])
+                    touching = dist2 < rsum * rsum
+                    if touching:
+                        nrm, t, overlap, vn, gt, meff, rj = pair_kinematics(xi, vi, ri, mi, j, d,
+                                                                            dist2)
                         fn, ft, pn, pt = law(overlap, vn, gt, meff)
+                        flag_overlap(step, i, overlap, ti.min(ri, rj))
+                        if ti.static(rec):
+                            pi += fn
+                            st.pressure[j] += fn
+                            # F_N and F_T are symmetric under i ↔ j (n and t both flip), so
+                            # the pair is stored as (min, max) as the file format promises.
+                            record(ti.min(i, j), ti.max(i, j), fn, ft)
+                        if ti.static(clamp_kinks and not rec):
+                            dp = xpi - st.x_prev[j]
+                            dp2 = dp.dot(dp)
+                            if dp2 < rsum * rsum:  # touching before too (else: an onset)
+                                dfn, dft = clamp_kink(overlap, rsum - ti.sqrt(dp2), vn, gt,
+                                                      meff)
+                                fn, ft = fn + dfn, ft + dft
                         f = fn * nrm + ft * t
                         fi += ti.Vector([f[0], f[1], -ri * ft])
                         st.force[j] += ti.Vector([-f[0], -f[1], -rj * ft])
-                        pi += fn
-                        st.pressure[j] += fn
                         if ti.static(track):
                             power_n += pn
                             power_t += pt
-                        flag_overlap(step, i, overlap, ti.min(ri, rj))
-                        if ti.static(rec):
-                            # F_N and F_T are symmetric under i ↔ j (n and t both flip), so
-                            # the pair can be stored as (min, max) as the file format promises.
-                            record(ti.min(i, j), ti.max(i, j), fn, ft)
+                    if ti.static(crossings and not rec):
+                        # Branch-free look-back: a filter on the distance would be mispredicted
+                        # for most contacts and cost more than the two loads it saves.
+                        dp = xpi - st.x_prev[j]
+                        if (dp.dot(dp) < rsum * rsum) != touching:
+                            st.cross_i[n_cross] = i
+                            st.cross_j[n_cross] = j
+                            n_cross += 1
                 st.force[i] = fi
-                st.pressure[i] = pi
+                if ti.static(rec):
+                    st.pressure[i] = pi
                 if ti.static(has_drum):
                     r2 = xi.dot(xi)
-                    reach = drum_r - ri
-                    # Only grains touching the wall pay for the square root.
-                    if r2 > reach * reach:
+                    reach2 = (drum_r - ri) ** 2
+                    touching = r2 > reach2
+                    was = touching
+                    if ti.static(crossings and not rec):
+                        was = xpi.dot(xpi) > reach2
+                    # Only grains touching the wall (now or at the last evaluation) pay for
+                    # the square root.
+                    if touching or was:
                         r = ti.sqrt(r2)
                         overlap = ri + r - drum_r
+                        overlap_prev = overlap
+                        if touching != was or ti.static(clamp_kinks):
+                            overlap_prev = ri + ti.sqrt(xpi.dot(xpi)) - drum_r
                         nrm = ti.Vector([0.0, 1.0])
                         if r > tiny * drum_r:
                             nrm = -xi / r
                         p = -drum_r * nrm  # contact point on the wall
                         wall_v = omega * ti.Vector([-p[1], p[0]])
-                        ft, pn, pt = wall_contact(i, step, overlap, ri, vi, nrm, wall_v, DRUM, rec)
+                        ft, pn, pt = wall_contact(i, step, overlap, overlap_prev, ri, vi, nrm,
+                                                  wall_v, DRUM, rec)
                         torque += -drum_r * ft
                         if ti.static(track):
                             power_n += pn
@@ -168,14 +247,42 @@ class Kernels:
                 for w in ti.static(range(len(walls))):
                     px, py, nx, ny = ti.static(walls[w])
                     nrm = ti.Vector([nx, ny])
-                    dist = (xi - ti.Vector([px, py])).dot(nrm)
-                    overlap = ri - dist
-                    if overlap > 0.0:
-                        _ft, pn, pt = wall_contact(i, step, overlap, ri, vi, nrm,
+                    overlap = ri - (xi - ti.Vector([px, py])).dot(nrm)
+                    overlap_prev = overlap
+                    if ti.static(crossings and not rec):
+                        overlap_prev = ri - (xpi - ti.Vector([px, py])).dot(nrm)
+                    if overlap > 0.0 or overlap_prev > 0.0:
+                        _ft, pn, pt = wall_contact(i, step, overlap, overlap_prev, ri, vi, nrm,
                                                    ti.Vector([0.0, 0.0]), WALL_BASE - w, rec)
                         if ti.static(track):
                             power_n += pn
                             power_t += pt
+            if ti.static(crossings and not rec):
+                # The pairs that crossed, in the order found: few per step, kept out of the
+                # loop above so its hot path stays as small as without the correction.
+                for k in range(n_cross):
+                    i, j = st.cross_i[k], st.cross_j[k]
+                    xi, vi, ri = pos(i), velocity(i), radius[i]
+                    d = xi - pos(j)
+                    dist2 = d.dot(d)
+                    rsum = ri + radius[j]
+                    nrm, t, overlap, vn, gt, meff, rj = pair_kinematics(xi, vi, ri, mass[i], j,
+                                                                        d, dist2)
+                    dp = st.x_prev[i] - st.x_prev[j]
+                    overlap_prev = rsum - ti.sqrt(dp.dot(dp))
+                    sign = 1.0 if dist2 < rsum * rsum else -1.0
+                    fn, ft, pn, pt = crossing(crossing_fraction(overlap, overlap_prev), sign, vn,
+                                              gt, meff)
+                    if ti.static(clamp_kinks):
+                        if sign < 0.0:  # the clamped force may have reached zero in this step
+                            dfn, dft = clamp_kink(overlap, overlap_prev, vn, gt, meff)
+                            fn, ft = fn + dfn, ft + dft
+                    f = fn * nrm + ft * t
+                    st.force[i] += ti.Vector([f[0], f[1], -ri * ft])
+                    st.force[j] += ti.Vector([-f[0], -f[1], -rj * ft])
+                    if ti.static(track):
+                        power_n += pn
+                        power_t += pt
             return torque, power_n, power_t
 
         @ti.func
@@ -204,6 +311,8 @@ class Kernels:
             since the last list build (of the predicted positions)."""
             maxd2 = 0.0
             for i in range(n):
+                if ti.static(crossings):
+                    st.x_prev[i] = pos(i)  # where this step's forces were evaluated
                 correct(i, acceleration(i))
                 x = q[0, i]
                 v = q[1, i]
@@ -264,6 +373,8 @@ class Kernels:
             # Start the scheme with the true initial acceleration in q₂ (higher orders zero).
             ti.loop_config(serialize=True)
             for _ in range(1):
+                for i in range(n):
+                    st.x_prev[i] = pos(i)
                 forces(0, omega, False)
                 for i in range(n):
                     q[2, i] = 0.5 * dt * dt * acceleration(i)

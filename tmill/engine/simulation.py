@@ -274,6 +274,7 @@ class Simulation:
             "step": self.step,
             "q": st.q.to_numpy(),
             "x_ref": st.x_ref.to_numpy(),
+            "x_prev": st.x_prev.to_numpy(),
             "digest": scene_digest(self.scene),
             **{f"acc_{k}": v for k, v in st.accumulators().items()},
         }
@@ -281,6 +282,9 @@ class Simulation:
     def restore(self, ckpt: dict[str, Any]) -> None:
         if str(ckpt["digest"]) != scene_digest(self.scene):
             raise SimulationError("checkpoint belongs to another scene or seed", 0, -1, 0.0)
+        if "x_prev" not in ckpt:
+            raise SimulationError("checkpoint was written by an older tmill; run again without "
+                                  "--resume", 0, -1, 0.0)
         st = self._st
         q = np.array(ckpt["q"], dtype=np.float64)
         # The Verlet list is a deterministic function of the positions it was built from:
@@ -290,6 +294,7 @@ class Simulation:
         st.q.from_numpy(q_build)
         self._k.rebuild()
         st.q.from_numpy(q)
+        st.x_prev.from_numpy(np.array(ckpt["x_prev"], dtype=np.float64))
         st.set_accumulators({k: ckpt[f"acc_{k}"].item() if hasattr(ckpt[f"acc_{k}"], "item")
                              else ckpt[f"acc_{k}"] for k in st.ACCUMULATORS})
         self.step = int(ckpt["step"])

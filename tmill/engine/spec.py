@@ -31,6 +31,7 @@ class Spec:
     gamma_t: float
     mu: float
     clamp_normal: bool
+    crossing_correction: bool  # one-step impulse correction where contacts start and end
     tangential: bool  # False when μ = 0 or γ_T = 0: no tangential force, no torque compiled
     gravity: float  # 0.0: not compiled
     drum_radius: float  # 0.0: no drum
@@ -106,6 +107,7 @@ def make_spec(scene: Scene, track_dissipation: bool = False) -> Spec:
         gamma_t=float(c["gamma_t"]),
         mu=float(c["mu"]),
         clamp_normal=bool(c["clamp_normal"]),
+        crossing_correction=bool(integ["crossing_correction"]),
         tangential=scene.uses_rotation,
         gravity=scene.gravity,
         drum_radius=0.5 * float(scene.drum_diameter) if scene.has_drum else 0.0,

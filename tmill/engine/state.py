@@ -37,7 +37,10 @@ class State:
             return field
 
         self.order = order
-        self.q = place(ti.Vector.field(3, f64), (order, n))
+        # Grain-major: a grain's Nordsieck values are contiguous (the pair loop reads a
+        # partner's position and velocity together).
+        self.q = ti.Vector.field(3, f64)
+        fb.dense(ti.j, n).dense(ti.i, order).place(self.q)
         self.radius = place(ti.field(f64), n)
         self.inv_mass = place(ti.field(f64), n)
         self.inv_inertia = place(ti.field(f64), n)
@@ -45,6 +48,7 @@ class State:
         self.force = place(ti.Vector.field(3, f64), n)  # (F_x, F_y, torque) dyn, dyn cm
         self.pressure = place(ti.field(f64), n)
         self.x_ref = place(ti.Vector.field(2, f64), n)  # positions at the last list build
+        self.x_prev = place(ti.Vector.field(2, f64), n)  # positions of the last force evaluation
         self.cell_count = place(ti.field(i32), spec.n_cells)
         self.cell_start = place(ti.field(i32), spec.n_cells + 1)
         self.cell_grains = place(ti.field(i32), n)
@@ -55,6 +59,9 @@ class State:
         self.c_j = place(ti.field(i32), m)
         self.c_fn = place(ti.field(f64), m)
         self.c_ft = place(ti.field(f64), m)
+        if spec.crossing_correction:  # pairs whose overlap changed sign in this step
+            self.cross_i = place(ti.field(i32), spec.nb_capacity)
+            self.cross_j = place(ti.field(i32), spec.nb_capacity)
         # Scalars: counters, accumulators and the fault record.
         self.n_contacts = ti.field(i32)
         self.steps_done = ti.field(i32)

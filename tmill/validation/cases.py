@@ -19,13 +19,14 @@ _NO_RUN = {"settle_time": 0.0, "spinup_time": 0.0, "measure_time": 0.0}
 
 
 def _scene(grains: dict[str, Any], dt: float, scheme: str, c0: float, contact: dict[str, Any],
-           walls: list[dict] | None = None, g: float = 0.0, engine: dict | None = None):
+           walls: list[dict] | None = None, g: float = 0.0, engine: dict | None = None,
+           integrator: dict | None = None):
     data: dict[str, Any] = {
         "name": "validation",
         "grains": grains,
         "contact": contact,
         "gravity": {"g": g},
-        "integrator": {"scheme": scheme, "dt": dt, "gear_c0": c0},
+        "integrator": {"scheme": scheme, "dt": dt, "gear_c0": c0, **(integrator or {})},
         "run": {**_NO_RUN, "frame_interval": dt},
         "engine": {"steps_per_call": 1, **(engine or {})},
     }
@@ -47,7 +48,8 @@ class HeadOnResult:
 def head_on(radii: tuple[float, float] = (0.05, 0.05), v0: float = 10.0, dt: float | None = None,
             steps_per_contact: float = 50.0, scheme: str = "gear5", c0: float = 0.15,
             clamp: bool = False, density: float = 2.5, after: float = 0.5,
-            contact: dict[str, Any] | None = None) -> HeadOnResult:
+            contact: dict[str, Any] | None = None,
+            integrator: dict[str, Any] | None = None) -> HeadOnResult:
     """Two discs approach head-on at relative speed ``v0``; the centre of mass rests.
 
     The contact starts between steps (the gap is not a multiple of v0·dt); its end is found by
@@ -68,7 +70,7 @@ def head_on(radii: tuple[float, float] = (0.05, 0.05), v0: float = 10.0, dt: flo
     v1, v2 = v0 * m[1] / m.sum(), -v0 * m[0] / m.sum()
     sc = _scene({"positions": [[-r1 - 0.5 * gap, 0.0], [r2 + 0.5 * gap, 0.0]], "radii": [r1, r2],
                  "velocities": [[v1, 0.0], [v2, 0.0]], "density": density},
-                dt, scheme, c0, contact)
+                dt, scheme, c0, contact, integrator=integrator)
     sim = Simulation(sc)
     t_touch = gap / v0
     n_total = int((t_touch + tc * (2.0 + after)) / dt) + 2
