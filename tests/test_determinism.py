@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from helpers import SCENES, assert_same_datasets
@@ -32,13 +33,13 @@ def test_chunking_does_not_change_the_trajectory():
     scene = load_scene(SMALL)
     a = Simulation(scene)
     a.run(steps=3000)
-    qa = a._st.q.to_numpy()
+    qa = a.checkpoint()["q"]
     a.close()
     b = Simulation(scene)
     b.steps_per_call = 7
     for _ in range(10):
         b.run(steps=300)
-    qb = b._st.q.to_numpy()
+    qb = b.checkpoint()["q"]
     b.close()
     assert qa.tobytes() == qb.tobytes()
 
@@ -98,3 +99,24 @@ def test_resume_from_a_checkpoint_before_the_measurement(reference, tmp_path):
         assert rf.n_frames == 0
     runner.execute(None, out, resume=True, progress=False)
     assert_same_datasets(ref2, out)
+
+
+def test_spatial_sort_reports_in_scene_order():
+    """The sort only permutes storage: with and without it the same grains end up in the same
+    places (to round-off: the force summation order differs), with the same contacts."""
+    runs = {}
+    for sort in (True, False):
+        sim = Simulation(load_scene(SMALL, overrides={"engine.spatial_sort": sort}))
+        sim.run(steps=4000)  # grains settle: several list builds, each a re-sort
+        assert sim.rebuilds > 2
+        c = sim.contacts()
+        runs[sort] = (sim.state(), set(zip(c.i.tolist(), c.j.tolist(), strict=True)), sim)
+    (a, ca, sa), (b, cb, sb) = runs[True], runs[False]
+    assert not np.array_equal(sa._slots(), np.arange(sa.scene.n))  # it did permute
+    # 1e-9 cm: round-off (1e-16 relative) amplified by 4000 steps of contact dynamics.
+    np.testing.assert_allclose(a["position"], b["position"], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(a["pressure"], b["pressure"], rtol=1e-6, atol=1e-6)
+    assert ca == cb
+    np.testing.assert_array_equal(a["radius"], b["radius"])
+    sa.close()
+    sb.close()

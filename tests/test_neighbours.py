@@ -21,7 +21,7 @@ def check(sim: Simulation) -> None:
     and the contacts found through it are exactly the overlapping pairs now."""
     x, _ = sim.kinematics()
     pos, rad = x[:, :2], sim.scene.radius
-    built_at = sim._st.x_ref.to_numpy()
+    built_at = sim.list_positions()
     listed = set(map(tuple, sim.neighbour_pairs().tolist()))
     assert listed == brute_pairs(built_at, rad, sim.spec.skin)
     c = sim.contacts()

@@ -192,6 +192,25 @@ SECTIONS: dict[str, list[Key]] = {
             lo_open=True,
             hi=2.0,
         ),
+        Key(
+            "parallel",
+            "choice",
+            "auto",
+            "",
+            "the parallel step (threads, GPUs; bitwise reproducible for any thread count) or "
+            "the serial one; auto: parallel on GPUs and from engine.parallel_min_n grains on",
+            choices=("auto", "on", "off"),
+        ),
+        Key("parallel_min_n", "int", 50_000, "", "auto switches to the parallel step from here",
+            lo=1),
+        Key(
+            "spatial_sort",
+            "bool",
+            True,
+            "",
+            "reorder grains by cell at every list build, for memory locality (results are "
+            "reported in the scene's grain order either way)",
+        ),
     ],
 }
 TOP_KEYS = (

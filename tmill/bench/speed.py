@@ -31,10 +31,14 @@ class BenchResult:
     steps: int
     rebuild_interval: float  # steps per Verlet-list rebuild during the measurement
     prep_seconds: float  # 0 when the prepared state came from the cache
+    ns_per_particle_step: float  # median wall time / (N × steps)
+    field_mb: float  # Taichi fields of the simulation (MB = 10⁶ bytes)
+    peak_rss_mb: float  # peak resident memory of the process so far (all sizes before this one)
 
 
-#: Bumped whenever the checkpoint layout changes (2: ``x_prev`` for the crossing correction).
-CACHE_VERSION = 2
+#: Bumped whenever the checkpoint layout changes (2: ``x_prev`` for the crossing correction;
+#: 3: ``slots`` for the spatial sort).
+CACHE_VERSION = 3
 
 
 def bench_scene(n: int, base: str | Path | None = None) -> Scene:
@@ -101,6 +105,7 @@ def run_bench(n: int, steps: int = 2000, repeats: int = 5, arch: str = "cpu",
         times.append(time.perf_counter() - t)
         cpu.append(time.process_time() - c)
     rebuilds = max(sim.rebuilds - r0, 1)
+    field_mb = sim.memory_bytes() / 1e6
     sim.close()
     med = statistics.median(times)
     return BenchResult(
@@ -108,19 +113,30 @@ def run_bench(n: int, steps: int = 2000, repeats: int = 5, arch: str = "cpu",
         us_per_step_min=1e6 * min(times) / steps,
         cpu_us_per_step=1e6 * statistics.median(cpu) / steps, particle_steps_per_s=n * steps / med,
         repeats=repeats, steps=steps, rebuild_interval=steps * repeats / rebuilds,
-        prep_seconds=prep_s,
+        prep_seconds=prep_s, ns_per_particle_step=1e9 * med / (n * steps), field_mb=field_mb,
+        peak_rss_mb=_peak_rss_mb(),
     )
 
 
+def _peak_rss_mb() -> float:
+    try:
+        import resource
+    except ImportError:  # not on Windows
+        return float("nan")
+    kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # kB on Linux
+    return kb / 1e3
+
+
 def format_table(results: list[BenchResult]) -> str:
-    lines = ["     N   D (cm)   wall µs/step (median, min)   CPU µs/step   particle-steps/s"
-             "   steps/rebuild",
-             "------  -------  ---------------------------  ------------  ----------------"
-             "  -------------"]
+    lines = ["      N   D (cm)   wall µs/step (median, min)   CPU µs/step   particle-steps/s"
+             "   ns/particle-step   steps/rebuild   fields MB   peak RSS MB",
+             "-------  -------  ---------------------------  ------------  ----------------"
+             "  -----------------  --------------  ----------  ------------"]
     for r in results:
-        lines.append(f"{r.n:6d}  {r.diameter:7.2f}  {r.us_per_step:13.1f} {r.us_per_step_min:13.1f}"
+        lines.append(f"{r.n:7d}  {r.diameter:7.2f}  {r.us_per_step:13.1f} {r.us_per_step_min:13.1f}"
                      f"  {r.cpu_us_per_step:12.1f}  {r.particle_steps_per_s:16.3g}"
-                     f"  {r.rebuild_interval:13.1f}")
+                     f"  {r.ns_per_particle_step:17.1f}  {r.rebuild_interval:14.1f}"
+                     f"  {r.field_mb:10.1f}  {r.peak_rss_mb:12.0f}")
     return "\n".join(lines)
 
 

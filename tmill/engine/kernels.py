@@ -149,6 +149,54 @@ class Kernels:
             return ft, pn, pt
 
         @ti.func
+        def walls_of(i, step, omega, xi, xpi, vi, ri, rec: ti.template()):
+            """Grain i against the drum and the straight walls: forces added to st.force[i];
+            returns the drum torque on it (dyn cm) and the dissipation rates (erg/s)."""
+            torque = 0.0
+            power_n = 0.0
+            power_t = 0.0
+            if ti.static(has_drum):
+                r2 = xi.dot(xi)
+                reach2 = (drum_r - ri) ** 2
+                touching = r2 > reach2
+                was = touching
+                if ti.static(crossings and not rec):
+                    was = xpi.dot(xpi) > reach2
+                # Only grains touching the wall (now or at the last evaluation) pay for
+                # the square root.
+                if touching or was:
+                    r = ti.sqrt(r2)
+                    overlap = ri + r - drum_r
+                    overlap_prev = overlap
+                    if touching != was or ti.static(clamp_kinks):
+                        overlap_prev = ri + ti.sqrt(xpi.dot(xpi)) - drum_r
+                    nrm = ti.Vector([0.0, 1.0])
+                    if r > tiny * drum_r:
+                        nrm = -xi / r
+                    p = -drum_r * nrm  # contact point on the wall
+                    wall_v = omega * ti.Vector([-p[1], p[0]])
+                    ft, pn, pt = wall_contact(i, step, overlap, overlap_prev, ri, vi, nrm,
+                                              wall_v, DRUM, rec)
+                    torque += -drum_r * ft
+                    if ti.static(track):
+                        power_n += pn
+                        power_t += pt
+            for w in ti.static(range(len(walls))):
+                px, py, nx, ny = ti.static(walls[w])
+                nrm = ti.Vector([nx, ny])
+                overlap = ri - (xi - ti.Vector([px, py])).dot(nrm)
+                overlap_prev = overlap
+                if ti.static(crossings and not rec):
+                    overlap_prev = ri - (xpi - ti.Vector([px, py])).dot(nrm)
+                if overlap > 0.0 or overlap_prev > 0.0:
+                    _ft, pn, pt = wall_contact(i, step, overlap, overlap_prev, ri, vi, nrm,
+                                               ti.Vector([0.0, 0.0]), WALL_BASE - w, rec)
+                    if ti.static(track):
+                        power_n += pn
+                        power_t += pt
+            return torque, power_n, power_t
+
+        @ti.func
         def forces(step, omega, rec: ti.template()):
             """Forces, torques and pressures at the current q.
 
@@ -218,45 +266,11 @@ class Kernels:
                 st.force[i] = fi
                 if ti.static(rec):
                     st.pressure[i] = pi
-                if ti.static(has_drum):
-                    r2 = xi.dot(xi)
-                    reach2 = (drum_r - ri) ** 2
-                    touching = r2 > reach2
-                    was = touching
-                    if ti.static(crossings and not rec):
-                        was = xpi.dot(xpi) > reach2
-                    # Only grains touching the wall (now or at the last evaluation) pay for
-                    # the square root.
-                    if touching or was:
-                        r = ti.sqrt(r2)
-                        overlap = ri + r - drum_r
-                        overlap_prev = overlap
-                        if touching != was or ti.static(clamp_kinks):
-                            overlap_prev = ri + ti.sqrt(xpi.dot(xpi)) - drum_r
-                        nrm = ti.Vector([0.0, 1.0])
-                        if r > tiny * drum_r:
-                            nrm = -xi / r
-                        p = -drum_r * nrm  # contact point on the wall
-                        wall_v = omega * ti.Vector([-p[1], p[0]])
-                        ft, pn, pt = wall_contact(i, step, overlap, overlap_prev, ri, vi, nrm,
-                                                  wall_v, DRUM, rec)
-                        torque += -drum_r * ft
-                        if ti.static(track):
-                            power_n += pn
-                            power_t += pt
-                for w in ti.static(range(len(walls))):
-                    px, py, nx, ny = ti.static(walls[w])
-                    nrm = ti.Vector([nx, ny])
-                    overlap = ri - (xi - ti.Vector([px, py])).dot(nrm)
-                    overlap_prev = overlap
-                    if ti.static(crossings and not rec):
-                        overlap_prev = ri - (xpi - ti.Vector([px, py])).dot(nrm)
-                    if overlap > 0.0 or overlap_prev > 0.0:
-                        _ft, pn, pt = wall_contact(i, step, overlap, overlap_prev, ri, vi, nrm,
-                                                   ti.Vector([0.0, 0.0]), WALL_BASE - w, rec)
-                        if ti.static(track):
-                            power_n += pn
-                            power_t += pt
+                torque_i, pn_i, pt_i = walls_of(i, step, omega, xi, xpi, vi, ri, rec)
+                torque += torque_i
+                if ti.static(track):
+                    power_n += pn_i
+                    power_t += pt_i
             if ti.static(crossings and not rec):
                 # The pairs that crossed, in the order found: few per step, kept out of the
                 # loop above so its hot path stays as small as without the correction.
@@ -383,3 +397,10 @@ class Kernels:
         self.measure = measure
         self.rebuild = rebuild_kernel
         self.initialise = initialise
+        # Building blocks for the parallel step (parallel.py).
+        self.funcs = dict(
+            pos=pos, velocity=velocity, predict=predict, correct=correct,
+            acceleration=acceleration, displacement2=displacement2, rebuild=rebuild,
+            pair_kinematics=pair_kinematics, crossing=crossing, crossing_fraction=crossing_fraction,
+            clamp_kink=clamp_kink, flag_overlap=flag_overlap, law=law, walls_of=walls_of,
+        )

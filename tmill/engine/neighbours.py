@@ -4,7 +4,15 @@ The list holds each pair (i, j) with |r_i − r_j| < R_i + R_j + skin at the tim
 (positions saved in ``x_ref``) exactly once, under one of its two grains (half stencil). It
 stays exact while no grain has moved more than skin/2 since then; the kernels check that after
 every prediction and rebuild when needed. Builds are serial and scan cells in a fixed order, so
-the list — and with it the order of force summation — is a deterministic function of ``x_ref``.
+the list — and with it the order of force summation — is a deterministic function of ``x_ref``
+and the slot order.
+
+With ``spatial_sort`` each build also moves the grains into cell order (the counting sort's
+output, stable within a cell): a grain's partners then sit a few slots away in memory, not
+anywhere among N (−14 % per step at N = 12 800). ``ident[k]`` is the scene's index of the grain
+in slot k; :class:`~tmill.engine.simulation.Simulation` maps every result back through it. The
+sort is idempotent for unchanged ``x_ref`` (stable), so rebuilding from a checkpoint's ``x_ref``
+reproduces the slot order and the list exactly.
 """
 
 from __future__ import annotations
@@ -26,6 +34,32 @@ def make_neighbours(spec: Spec, st: State):
     skin = spec.skin
     capacity = spec.nb_capacity
     q, radius = st.q, st.radius
+    order = st.order
+    sort = spec.spatial_sort
+
+    @ti.func
+    def permute_into_cell_order():
+        """Slot k receives the grain the counting sort put k-th (``cell_grains[k]``)."""
+        for k in range(n):
+            old = st.cell_grains[k]
+            for o in ti.static(range(order)):
+                st.q_tmp[o, k] = q[o, old]
+            st.grain_tmp[k] = ti.Vector([radius[old], st.mass[old], st.inv_mass[old],
+                                         st.inv_inertia[old]])
+            st.x_tmp[k] = st.x_prev[old]
+            st.ident_tmp[k] = st.ident[old]
+        for k in range(n):
+            for o in ti.static(range(order)):
+                q[o, k] = st.q_tmp[o, k]
+            g = st.grain_tmp[k]
+            radius[k] = g[0]
+            st.mass[k] = g[1]
+            st.inv_mass[k] = g[2]
+            st.inv_inertia[k] = g[3]
+            st.x_prev[k] = st.x_tmp[k]
+            st.ident[k] = st.ident_tmp[k]
+            st.x_ref[k] = ti.Vector([q[0, k][0], q[0, k][1]])
+            st.cell_grains[k] = k
 
     @ti.func
     def cell_of(x):
@@ -54,6 +88,8 @@ def make_neighbours(spec: Spec, st: State):
             c = cx * ncy + cy
             st.cell_grains[st.cell_start[c] + st.cell_count[c]] = i
             st.cell_count[c] += 1
+        if ti.static(sort):
+            permute_into_cell_order()
         k = 0
         for i in range(n):
             st.nb_start[i] = k

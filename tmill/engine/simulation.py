@@ -67,10 +67,14 @@ class Simulation:
         from tmill.engine.state import State
 
         self.scene = scene
-        self.spec = make_spec(scene, track_dissipation=track_dissipation)
+        self.spec = make_spec(scene, track_dissipation=track_dissipation, arch=arch)
         self._st = State(self.spec)
         self._st.load_grains(scene.radius, scene.mass, scene.inertia)
         self._k = Kernels(self.spec, self._st)
+        if self.spec.parallel:
+            from tmill.engine.parallel import ParallelKernels
+
+            self._k = ParallelKernels(self.spec, self._st, self._k)
         self.step = 0
         self.operations: list[Operation] = []
         self.stop_requested = False  # set from a signal handler; honoured between kernel calls
@@ -147,6 +151,8 @@ class Simulation:
         if code == 0:
             return
         step, grain = int(st.fault_step[None]), int(st.fault_grain[None])
+        if 0 <= grain < self.scene.n:
+            grain = int(self._slots()[grain])
         dt = self.scene.dt
         what = FAULT_NAMES.get(code, f"fault {code}")
         if code == FAULT_OVERLAP:
@@ -158,11 +164,23 @@ class Simulation:
         )
 
     # -- observation -------------------------------------------------------------------------
+    # The kernels keep grains in slots that the spatial sort permutes; everything returned
+    # here is in the scene's grain order (slot k holds grain ``_slots()[k]``).
+    def _slots(self) -> np.ndarray:
+        return self._st.ident.to_numpy()
+
+    def _in_scene_order(self, a: np.ndarray, axis: int = 0) -> np.ndarray:
+        out = np.empty_like(a)
+        index: list[Any] = [slice(None)] * a.ndim
+        index[axis] = self._slots()
+        out[tuple(index)] = a
+        return out
+
     def state(self) -> dict[str, np.ndarray]:
         """Numpy copies: ``position`` (N,2) cm, ``velocity`` (N,2) cm/s, ``angle`` (N,) rad,
         ``omega`` (N,) rad/s, ``radius`` (N,) cm, ``mass`` (N,) g, ``inertia`` (N,) g cm²,
         ``pressure`` (N,) dyn (P_i = Σ F_N over all contacts at this state)."""
-        q = self._st.q.to_numpy()
+        q = self._in_scene_order(self._st.q.to_numpy(), axis=1)
         self._measure()
         inv_dt = 1.0 / self.scene.dt
         return {
@@ -173,34 +191,44 @@ class Simulation:
             "radius": self.scene.radius.copy(),
             "mass": self.scene.mass.copy(),
             "inertia": self.scene.inertia.copy(),
-            "pressure": self._st.pressure.to_numpy(),
+            "pressure": self._in_scene_order(self._st.pressure.to_numpy()),
         }
 
     def kinematics(self) -> tuple[np.ndarray, np.ndarray]:
         """(x, y, φ) and (v_x, v_y, ω), each (N, 3), without evaluating forces (cheap)."""
-        q = self._st.q.to_numpy()
+        q = self._in_scene_order(self._st.q.to_numpy(), axis=1)
         return q[0].copy(), q[1] / self.scene.dt
 
     def neighbour_pairs(self) -> np.ndarray:
         """(L, 2) pairs (i < j) currently in the Verlet list, for tests against brute force."""
         start = self._st.nb_start.to_numpy()
-        nb = self._st.nb_list.to_numpy()[: start[-1]]
-        i = np.repeat(np.arange(self.scene.n), np.diff(start))
+        slots = self._slots()
+        nb = slots[self._st.nb_list.to_numpy()[: start[-1]]]
+        i = slots[np.repeat(np.arange(self.scene.n), np.diff(start))]
         return np.stack([np.minimum(i, nb), np.maximum(i, nb)], axis=1)
+
+    def list_positions(self) -> np.ndarray:
+        """(N, 2) positions (cm) the Verlet list was last built at, in scene order."""
+        return self._in_scene_order(self._st.x_ref.to_numpy())
 
     def _measure(self) -> None:
         self._k.measure(self.drum_omega, self.step)
         self._check_fault()
 
     def contacts(self) -> Contacts:
-        """Contacts at the current state: grain pairs (i < j) and wall contacts (j < 0)."""
+        """Contacts at the current state: grain pairs (i < j) and wall contacts (j < 0), sorted
+        by (i, j) — an order that does not depend on how the engine stores the grains."""
         self._measure()
         m = int(self._st.n_contacts[None])
         st = self._st
-        return Contacts(
-            st.c_i.to_numpy()[:m], st.c_j.to_numpy()[:m],
-            st.c_fn.to_numpy()[:m], st.c_ft.to_numpy()[:m],
-        )
+        slots = self._slots()
+        a, b = slots[st.c_i.to_numpy()[:m]], st.c_j.to_numpy()[:m]
+        wall = b < 0
+        b = np.where(wall, b, slots[np.maximum(b, 0)])
+        i, j = np.where(wall, a, np.minimum(a, b)), np.where(wall, b, np.maximum(a, b))
+        order = np.lexsort((j, i))
+        return Contacts(i[order], j[order], st.c_fn.to_numpy()[:m][order],
+                        st.c_ft.to_numpy()[:m][order])
 
     def frame(self) -> Frame:
         """Everything recorded for a frame, at the current state."""
@@ -231,6 +259,10 @@ class Simulation:
         """Energy dissipated by the normal dashpot and by friction since step 0 (erg);
         zero unless the simulation was created with ``track_dissipation=True``."""
         return float(self._st.diss_n[None]), float(self._st.diss_t[None])
+
+    def memory_bytes(self) -> int:
+        """Bytes held in this simulation's Taichi fields."""
+        return self._st.nbytes()
 
     @property
     def rebuilds(self) -> int:
@@ -268,13 +300,17 @@ class Simulation:
 
     # -- checkpoints -------------------------------------------------------------------------
     def checkpoint(self) -> dict[str, Any]:
-        """Everything needed to continue bitwise identically (numpy arrays and numbers)."""
+        """Everything needed to continue bitwise identically (numpy arrays and numbers).
+
+        Per-grain arrays are in the scene's grain order; ``slots`` is the engine's storage order
+        (slot k holds grain ``slots[k]``), which the force summation order depends on."""
         st = self._st
         return {
             "step": self.step,
-            "q": st.q.to_numpy(),
-            "x_ref": st.x_ref.to_numpy(),
-            "x_prev": st.x_prev.to_numpy(),
+            "q": self._in_scene_order(st.q.to_numpy(), axis=1),
+            "x_ref": self._in_scene_order(st.x_ref.to_numpy()),
+            "x_prev": self._in_scene_order(st.x_prev.to_numpy()),
+            "slots": self._slots(),
             "digest": scene_digest(self.scene),
             **{f"acc_{k}": v for k, v in st.accumulators().items()},
         }
@@ -282,23 +318,29 @@ class Simulation:
     def restore(self, ckpt: dict[str, Any]) -> None:
         if str(ckpt["digest"]) != scene_digest(self.scene):
             raise SimulationError("checkpoint belongs to another scene or seed", 0, -1, 0.0)
-        if "x_prev" not in ckpt:
+        if "x_prev" not in ckpt or "slots" not in ckpt:
             raise SimulationError("checkpoint was written by an older tmill; run again without "
                                   "--resume", 0, -1, 0.0)
         st = self._st
-        q = np.array(ckpt["q"], dtype=np.float64)
-        # The Verlet list is a deterministic function of the positions it was built from:
-        # rebuild it from x_ref so the force summation order matches the interrupted run.
+        slots = np.asarray(ckpt["slots"], dtype=np.int32)
+        sc = self.scene
+        st.load_grains(sc.radius, sc.mass, sc.inertia, ident=slots)
+        q = np.array(ckpt["q"], dtype=np.float64)[:, slots]
+        # The Verlet list (and the slot order, which the spatial sort keeps for unchanged
+        # positions) is a deterministic function of the positions it was built from: rebuild
+        # it from x_ref so the force summation order matches the interrupted run.
         q_build = q.copy()
-        q_build[0, :, :2] = ckpt["x_ref"]
+        q_build[0, :, :2] = np.asarray(ckpt["x_ref"])[slots]
+        st.x_prev.from_numpy(np.array(ckpt["x_prev"], dtype=np.float64)[slots])
         st.q.from_numpy(q_build)
         self._k.rebuild()
         st.q.from_numpy(q)
-        st.x_prev.from_numpy(np.array(ckpt["x_prev"], dtype=np.float64))
         st.set_accumulators({k: ckpt[f"acc_{k}"].item() if hasattr(ckpt[f"acc_{k}"], "item")
                              else ckpt[f"acc_{k}"] for k in st.ACCUMULATORS})
         self.step = int(ckpt["step"])
 
     def close(self) -> None:
         """Free the Taichi fields (the object is unusable afterwards)."""
+        if hasattr(self._k, "destroy"):
+            self._k.destroy()
         self._st.destroy()

@@ -43,6 +43,8 @@ class Spec:
     ncy: int
     nb_capacity: int
     guard_overlap: float
+    spatial_sort: bool  # permute grains into cell order at every list build
+    parallel: bool  # the parallel step (parallel.py) instead of the serial K-step kernel
     track_dissipation: bool
 
     @property
@@ -73,7 +75,17 @@ def neighbour_capacity(radius: np.ndarray, skin: float, guard: float) -> int:
     return int(min(per.sum(), len(radius) * (len(radius) - 1) // 2) + 16)
 
 
-def make_spec(scene: Scene, track_dissipation: bool = False) -> Spec:
+def use_parallel(scene: Scene, arch: str) -> bool:
+    """``engine.parallel``: on, off, or auto (GPUs always: a serial kernel would run on one GPU
+    thread; CPUs from ``engine.parallel_min_n`` grains, where the threads beat the extra
+    memory traffic of the parallel step, measured in docs/model.md)."""
+    eng = scene.data["engine"]
+    if eng["parallel"] != "auto":
+        return eng["parallel"] == "on"
+    return arch != "cpu" or scene.n >= int(eng["parallel_min_n"])
+
+
+def make_spec(scene: Scene, track_dissipation: bool = False, arch: str = "cpu") -> Spec:
     c = scene.contact
     integ = scene.integrator
     skin = scene.skin
@@ -119,5 +131,7 @@ def make_spec(scene: Scene, track_dissipation: bool = False) -> Spec:
         ncy=ncy,
         nb_capacity=neighbour_capacity(scene.radius, skin, guard),
         guard_overlap=guard,
+        spatial_sort=bool(scene.data["engine"]["spatial_sort"]),
+        parallel=use_parallel(scene, arch),
         track_dissipation=track_dissipation,
     )

@@ -45,6 +45,7 @@ class State:
         self.inv_mass = place(ti.field(f64), n)
         self.inv_inertia = place(ti.field(f64), n)
         self.mass = place(ti.field(f64), n)
+        self.ident = place(ti.field(i32), n)  # the scene's index of the grain in each slot
         self.force = place(ti.Vector.field(3, f64), n)  # (F_x, F_y, torque) dyn, dyn cm
         self.pressure = place(ti.field(f64), n)
         self.x_ref = place(ti.Vector.field(2, f64), n)  # positions at the last list build
@@ -59,6 +60,12 @@ class State:
         self.c_j = place(ti.field(i32), m)
         self.c_fn = place(ti.field(f64), m)
         self.c_ft = place(ti.field(f64), m)
+        if spec.spatial_sort:  # scratch for the permutation (neighbours.py)
+            self.q_tmp = ti.Vector.field(3, f64)
+            fb.dense(ti.j, n).dense(ti.i, order).place(self.q_tmp)
+            self.grain_tmp = place(ti.Vector.field(4, f64), n)
+            self.x_tmp = place(ti.Vector.field(2, f64), n)
+            self.ident_tmp = place(ti.field(i32), n)
         if spec.crossing_correction:  # pairs whose overlap changed sign in this step
             self.cross_i = place(ti.field(i32), spec.nb_capacity)
             self.cross_j = place(ti.field(i32), spec.nb_capacity)
@@ -102,11 +109,27 @@ class State:
         for k in self.ACCUMULATORS:
             getattr(self, k)[None] = values[k]
 
-    def load_grains(self, radius: np.ndarray, mass: np.ndarray, inertia: np.ndarray) -> None:
-        self.radius.from_numpy(radius.astype(np.float64))
-        self.mass.from_numpy(mass.astype(np.float64))
-        self.inv_mass.from_numpy(1.0 / mass)
-        self.inv_inertia.from_numpy(1.0 / inertia)
+    def load_grains(self, radius: np.ndarray, mass: np.ndarray, inertia: np.ndarray,
+                    ident: np.ndarray | None = None) -> None:
+        """Per-grain constants in the scene's order, placed so that slot k holds grain
+        ``ident[k]`` (default: slot k holds grain k)."""
+        ident = np.arange(len(radius), dtype=np.int32) if ident is None else ident
+        self.radius.from_numpy(radius[ident].astype(np.float64))
+        self.mass.from_numpy(mass[ident].astype(np.float64))
+        self.inv_mass.from_numpy(1.0 / mass[ident])
+        self.inv_inertia.from_numpy(1.0 / inertia[ident])
+        self.ident.from_numpy(np.ascontiguousarray(ident, dtype=np.int32))
+
+    def nbytes(self) -> int:
+        """Bytes of all fields (their dense payload; Taichi adds little besides)."""
+        size = {ti.f64: 8, ti.i64: 8, ti.f32: 4, ti.i32: 4}
+        total = 0
+        for v in vars(self).values():
+            if isinstance(v, ti.MatrixField):
+                total += int(np.prod(v.shape)) * v.n * v.m * size[v.dtype]
+            elif isinstance(v, ti.ScalarField):
+                total += int(np.prod(v.shape or (1,))) * size[v.dtype]
+        return total
 
     def destroy(self) -> None:
         if self._tree is not None:

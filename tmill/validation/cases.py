@@ -49,7 +49,8 @@ def head_on(radii: tuple[float, float] = (0.05, 0.05), v0: float = 10.0, dt: flo
             steps_per_contact: float = 50.0, scheme: str = "gear5", c0: float = 0.15,
             clamp: bool = False, density: float = 2.5, after: float = 0.5,
             contact: dict[str, Any] | None = None,
-            integrator: dict[str, Any] | None = None) -> HeadOnResult:
+            integrator: dict[str, Any] | None = None,
+            engine: dict[str, Any] | None = None) -> HeadOnResult:
     """Two discs approach head-on at relative speed ``v0``; the centre of mass rests.
 
     The contact starts between steps (the gap is not a multiple of v0·dt); its end is found by
@@ -70,7 +71,7 @@ def head_on(radii: tuple[float, float] = (0.05, 0.05), v0: float = 10.0, dt: flo
     v1, v2 = v0 * m[1] / m.sum(), -v0 * m[0] / m.sum()
     sc = _scene({"positions": [[-r1 - 0.5 * gap, 0.0], [r2 + 0.5 * gap, 0.0]], "radii": [r1, r2],
                  "velocities": [[v1, 0.0], [v2, 0.0]], "density": density},
-                dt, scheme, c0, contact, integrator=integrator)
+                dt, scheme, c0, contact, integrator=integrator, engine=engine)
     sim = Simulation(sc)
     t_touch = gap / v0
     n_total = int((t_touch + tc * (2.0 + after)) / dt) + 2

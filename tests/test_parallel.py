@@ -1,0 +1,82 @@
+"""The parallel step (tmill/engine/parallel.py) against the serial one and against itself.
+
+The two paths sum forces in different orders, so they agree to round-off, not bitwise; the
+parallel path is bitwise the same for any thread count (a subprocess per count: Taichi's thread
+pool is fixed at initialisation)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from helpers import SCENES, assert_same_datasets
+from tmill.engine.simulation import Simulation
+from tmill.scene import load_scene
+from tmill.validation import cases
+
+SMALL = SCENES / "tests" / "small-mill.toml"
+# Rotating from the start, so the drum does work and grains slide on the wall.
+SPINNING = {"run.settle_time": 0.0, "run.spinup_time": 0.0, "mill.omega": 19.0}
+
+
+def _run(parallel: str, steps: int):
+    sim = Simulation(load_scene(SMALL, overrides={**SPINNING, "engine.parallel": parallel}),
+                     track_dissipation=True)
+    sim.run(steps=steps)
+    return sim
+
+
+def test_parallel_step_agrees_with_the_serial_one():
+    a, b = _run("off", 3000), _run("on", 3000)
+    assert not a.spec.parallel and b.spec.parallel
+    assert a.rebuilds > 2 and b.rebuilds == a.rebuilds
+    sa, sb = a.state(), b.state()
+    # 1e-9 cm: the sums differ in the last bit, amplified by 3000 steps of contact dynamics.
+    np.testing.assert_allclose(sa["position"], sb["position"], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(sa["velocity"], sb["velocity"], rtol=0, atol=1e-5)
+    ca, cb = a.contacts(), b.contacts()
+    assert set(zip(ca.i.tolist(), ca.j.tolist(), strict=True)) == \
+        set(zip(cb.i.tolist(), cb.j.tolist(), strict=True))
+    assert a.wall_work > 0
+    assert b.wall_work == pytest.approx(a.wall_work, rel=1e-6)
+    assert b.dissipated == pytest.approx(a.dissipated, rel=1e-6)
+    assert b.frame().wall_torque == pytest.approx(a.frame().wall_torque, rel=1e-6)
+    a.close()
+    b.close()
+
+
+def test_parallel_head_on_collision_is_exact():
+    """The crossing correction is the same in both paths: e_n to the acceptance bound at an
+    arbitrary phase."""
+    r = cases.head_on(steps_per_contact=50.6, engine={"parallel": "on"})
+    assert r.restitution == pytest.approx(r.exact.restitution(), rel=1e-4)
+    assert r.momentum_error < 1e-12
+
+
+def test_parallel_energy_ledger_closes():
+    sc = load_scene({"name": "fast", "grains": {"count": 12, "radius": [0.05, 0.11], "seed": 7},
+                     "mill": {"diameter": 3.2, "omega": 19.0},
+                     "run": {"settle_time": 0.0, "spinup_time": 0.0, "measure_time": 0.0,
+                             "frame_interval": 5e-6},
+                     "engine": {"parallel": "on", "steps_per_call": 5000}})
+    sim = Simulation(sc, track_dissipation=True)
+    e0 = sim.energies()["total"]
+    sim.run(time=2 * 2 * math.pi / 19.0)
+    dn, dt_ = sim.dissipated
+    e1 = sim.energies()["total"]
+    assert sim.wall_work > 0
+    assert abs(sim.wall_work - (e1 - e0) - dn - dt_) < 1e-2 * (dn + dt_)
+    sim.close()
+
+
+def test_parallel_run_is_bitwise_identical_for_any_thread_count(run_cli, tmp_path):
+    outs = []
+    for threads in (1, 2):
+        out = tmp_path / f"t{threads}.h5"
+        r = run_cli("run", SMALL, "--out", out, "--threads", threads, "--set",
+                    "engine.parallel=on")
+        assert r.returncode == 0, r.stderr
+        outs.append(out)
+    assert_same_datasets(*outs)

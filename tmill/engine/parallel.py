@@ -1,0 +1,217 @@
+"""The parallel step: the same physics as kernels.py, for large N and for GPUs.
+
+One kernel launch per step, four tasks in a fixed order:
+
+1. (serial) rebuild the Verlet list — and its transpose — if some grain moved more than
+   0.45 × skin since the last build;
+2. (parallel over grains) every listed pair's force, written to its list slot: no two threads
+   write the same memory, so nothing is summed in a thread-dependent order;
+3. (parallel over blocks of grains) each grain gathers its force in a fixed order — its own
+   slots, then the slots that list it as the partner (the transposed list, ascending), then the
+   drum and the walls — and is corrected and predicted at once; each block sums its drum torque
+   and dissipation in grain order;
+4. (serial) the block sums are added in block order to the run's accumulators.
+
+So the result is bitwise the same for any number of threads (the only atomic is the maximum of
+the displacements, which is exact). It is not bitwise the serial path's (the force sums run in
+another order), and costs more work per step (every pair force is stored and read back, and a
+launch per step): it wins only where the threads outweigh that (docs/model.md has the figures).
+Frames (``measure``) and the start-up (``initialise``) use the serial kernels.
+"""
+
+# No "from __future__ import annotations": Taichi reads kernel annotations as objects.
+
+import taichi as ti
+
+from tmill.engine.kernels import Kernels
+from tmill.engine.spec import Spec
+from tmill.engine.state import FAULT_NAN, State
+
+#: Grains per block of task 3 (the unit of the torque and dissipation partial sums).
+BLOCK = 256
+
+
+class ParallelKernels:
+    """Entry points as :class:`~tmill.engine.kernels.Kernels`: ``advance``, ``measure``,
+    ``rebuild``, ``initialise``."""
+
+    def __init__(self, spec: Spec, st: State, serial: Kernels) -> None:
+        f = serial.funcs
+        pos, velocity, predict, correct = f["pos"], f["velocity"], f["predict"], f["correct"]
+        acceleration, displacement2, rebuild = f["acceleration"], f["displacement2"], f["rebuild"]
+        pair_kinematics, law, flag_overlap = f["pair_kinematics"], f["law"], f["flag_overlap"]
+        crossing, crossing_fraction, clamp_kink = (f["crossing"], f["crossing_fraction"],
+                                                   f["clamp_kink"])
+        walls_of = f["walls_of"]
+        n, dt = spec.n, spec.dt
+        q, radius, mass = st.q, st.radius, st.mass
+        crossings = spec.crossing_correction
+        clamp_kinks = crossings and spec.clamp_normal
+        track = spec.track_dissipation
+        rebuild_d2 = (0.45 * spec.skin) ** 2
+        nblocks = (n + BLOCK - 1) // BLOCK
+
+        fb = ti.FieldsBuilder()
+        pair_f = ti.Vector.field(3, ti.f64)  # (F_x, F_y, F_T) on the slot's owner, dyn
+        pair_p = ti.Vector.field(2, ti.f64) if track else None  # dissipation of the pair, erg/s
+        t_start, t_count, t_list = ti.field(ti.i32), ti.field(ti.i32), ti.field(ti.i32)
+        part = ti.Vector.field(3, ti.f64)  # per block: drum torque, P_n, P_t
+        maxd2, active = ti.field(ti.f64), ti.field(ti.i32)
+        fb.dense(ti.i, spec.nb_capacity).place(pair_f, t_list)
+        if track:
+            fb.dense(ti.i, spec.nb_capacity).place(pair_p)
+        fb.dense(ti.i, n + 1).place(t_start)
+        fb.dense(ti.i, n).place(t_count)
+        fb.dense(ti.i, nblocks).place(part)
+        fb.place(maxd2, active)
+        self._tree = fb.finalize()
+
+        @ti.func
+        def transpose():
+            """For each grain j, the list slots that name it as the partner, ascending."""
+            for j in range(n):
+                t_count[j] = 0
+            for s in range(st.nb_start[n]):
+                t_count[st.nb_list[s]] += 1
+            running = 0
+            for j in range(n):
+                t_start[j] = running
+                running += t_count[j]
+                t_count[j] = 0
+            t_start[n] = running
+            for s in range(st.nb_start[n]):
+                j = st.nb_list[s]
+                t_list[t_start[j] + t_count[j]] = s
+                t_count[j] += 1
+
+        @ti.kernel
+        def rebuild_kernel():
+            ti.loop_config(serialize=True)
+            for _ in range(1):
+                rebuild()
+                transpose()
+
+        @ti.kernel
+        def predict_kernel():
+            maxd2[None] = 0.0
+            for i in range(n):
+                predict(i)
+                ti.atomic_max(maxd2[None], displacement2(i))
+
+        @ti.kernel
+        def step_kernel(omega: ti.f64, step: ti.i64, then_predict: ti.i32):
+            ti.loop_config(serialize=True)
+            for _ in range(1):
+                active[None] = 1 if st.fault[None] == 0 else 0
+                if active[None] == 1 and maxd2[None] > rebuild_d2:
+                    rebuild()
+                    transpose()
+            for i in range(n):
+                if active[None] == 1:
+                    xi, xpi, vi, ri, mi = pos(i), st.x_prev[i], velocity(i), radius[i], mass[i]
+                    for s in range(st.nb_start[i], st.nb_start[i + 1]):
+                        j = st.nb_list[s]
+                        d = xi - pos(j)
+                        rsum = ri + radius[j]
+                        dist2 = d.dot(d)
+                        touching = dist2 < rsum * rsum
+                        crossed = False
+                        dp2 = 0.0
+                        if ti.static(crossings):
+                            dp = xpi - st.x_prev[j]
+                            dp2 = dp.dot(dp)
+                            crossed = (dp2 < rsum * rsum) != touching
+                        fx, fy, ft, pn, pt = 0.0, 0.0, 0.0, 0.0, 0.0
+                        if touching or crossed:
+                            nrm, t, overlap, vn, gt, meff, rj = pair_kinematics(xi, vi, ri, mi,
+                                                                                j, d, dist2)
+                            fn = 0.0
+                            if touching:
+                                fn, ft, pn, pt = law(overlap, vn, gt, meff)
+                                flag_overlap(step, i, overlap, ti.min(ri, rj))
+                            if ti.static(crossings):
+                                overlap_prev = rsum - ti.sqrt(dp2)
+                                if crossed:
+                                    sign = 1.0 if touching else -1.0
+                                    dfn, dft, dpn, dpt = crossing(
+                                        crossing_fraction(overlap, overlap_prev), sign, vn, gt,
+                                        meff)
+                                    fn, ft, pn, pt = fn + dfn, ft + dft, pn + dpn, pt + dpt
+                                if ti.static(clamp_kinks):
+                                    if touching != crossed:  # overlapped at the last evaluation
+                                        dfn, dft = clamp_kink(overlap, overlap_prev, vn, gt,
+                                                              meff)
+                                        fn, ft = fn + dfn, ft + dft
+                            fv = fn * nrm + ft * t
+                            fx, fy = fv[0], fv[1]
+                        pair_f[s] = ti.Vector([fx, fy, ft])
+                        if ti.static(track):
+                            pair_p[s] = ti.Vector([pn, pt])
+            maxd2[None] = 0.0
+            for b in range(nblocks):
+                if active[None] == 1:
+                    torque, power_n, power_t = 0.0, 0.0, 0.0
+                    for i in range(b * BLOCK, ti.min((b + 1) * BLOCK, n)):
+                        ri = radius[i]
+                        fi = ti.Vector([0.0, 0.0, 0.0])
+                        for s in range(st.nb_start[i], st.nb_start[i + 1]):
+                            p = pair_f[s]
+                            fi += ti.Vector([p[0], p[1], -ri * p[2]])
+                            if ti.static(track):
+                                power_n += pair_p[s][0]
+                                power_t += pair_p[s][1]
+                        for k in range(t_start[i], t_start[i + 1]):
+                            p = pair_f[t_list[k]]
+                            fi += ti.Vector([-p[0], -p[1], -ri * p[2]])
+                        st.force[i] = fi
+                        torque_i, pn_i, pt_i = walls_of(i, step, omega, pos(i), st.x_prev[i],
+                                                        velocity(i), ri, False)
+                        torque += torque_i
+                        if ti.static(track):
+                            power_n += pn_i
+                            power_t += pt_i
+                        if ti.static(crossings):
+                            st.x_prev[i] = pos(i)
+                        correct(i, acceleration(i))
+                        x, v = q[0, i], q[1, i]
+                        bad = ti.math.isnan(x[0] + x[1] + v[0] + v[1])
+                        if (bad or ti.math.isinf(x[0] + x[1])) and st.fault[None] == 0:
+                            st.fault[None] = FAULT_NAN
+                            st.fault_step[None] = step
+                            st.fault_grain[None] = i
+                        if then_predict == 1:
+                            predict(i)
+                            ti.atomic_max(maxd2[None], displacement2(i))
+                    part[b] = ti.Vector([torque, power_n, power_t])
+            ti.loop_config(serialize=True)
+            for _ in range(1):
+                if active[None] == 1:
+                    torque, power_n, power_t = 0.0, 0.0, 0.0
+                    for b in range(nblocks):
+                        torque += part[b][0]
+                        power_n += part[b][1]
+                        power_t += part[b][2]
+                    st.torque_sum[None] += torque
+                    st.torque_steps[None] += 1
+                    st.work[None] += torque * omega * dt
+                    if ti.static(track):
+                        st.diss_n[None] += power_n * dt
+                        st.diss_t[None] += power_t * dt
+                    st.steps_done[None] += 1
+
+        def advance(nsteps: int, omega: float, step0: int) -> int:
+            st.steps_done[None] = 0
+            predict_kernel()
+            for s in range(nsteps):
+                step_kernel(omega, step0 + s, 1 if s < nsteps - 1 else 0)
+            return int(st.steps_done[None])
+
+        self.advance = advance
+        self.measure = serial.measure
+        self.rebuild = rebuild_kernel
+        self.initialise = serial.initialise
+
+    def destroy(self) -> None:
+        if self._tree is not None:
+            self._tree.destroy()
+            self._tree = None
