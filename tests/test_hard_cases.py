@@ -244,10 +244,9 @@ def test_dt_near_the_stability_bound(scheme):
     w0 = math.sqrt(8e6 / (0.5 * m))
     (r,) = impacts([Impact("pair", 0.05, 0.05, 10.0)], 0.98 * STABILITY_LIMIT[scheme] / w0, scheme)
     ex = HeadOn(8e6, 800.0, r.meff, 10.0)
-    # Stable is not accurate: at ω₀Δt = 1.47 Verlet resolves a contact with two steps, where
-    # the crossing correction (an expansion in Δt) over-corrects: e_n 20 % low (8 % high
-    # without it; it helps from ~6 steps per contact on, docs/model.md).
-    tol = {"gear5": 2e-2, "verlet": 0.25}[scheme]
+    # Stable is not accurate: at ω₀Δt = 1.47 Verlet resolves a contact with two steps (the
+    # crossing correction is off there: ω₀Δt > 0.6, docs/model.md).
+    tol = {"gear5": 2e-2, "verlet": 0.15}[scheme]
     assert 0.0 < r.restitution_n < 1.0
     assert r.restitution_n == pytest.approx(ex.restitution(), rel=tol)
     assert r.max_overlap == pytest.approx(ex.max_overlap, rel=tol)

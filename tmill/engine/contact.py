@@ -51,6 +51,12 @@ def make_pair_law(spec: Spec):
     return law
 
 
+#: Largest ω₀Δt at which the crossing correction is applied. Measured on head-on impacts with
+#: velocity Verlet: at ω₀Δt = 0.5 (6.3 steps per contact) it halves the e_n error (2.6e-3 against
+#: 4.8e-3), at 0.71 (4.4 steps) it doubles it (1.2e-2 against 6.0e-3). Gear's scene bound is 0.30.
+RESOLVED = 0.6
+
+
 def make_crossing_correction(spec: Spec, law):
     """Return ``(crossing, force_zero)``, the one-step corrections where the force is not smooth.
 
@@ -66,13 +72,23 @@ def make_crossing_correction(spec: Spec, law):
     ``force_zero(u, sign, vn, gt, meff) -> (dF_N, dF_T)``: with ``clamp_normal`` the force also
     has a kink where Yξ − m_eff γ_N v_n crosses zero inside a contact; only the Ḟ₀ term remains.
     Units: dyn for forces, erg/s for the rates.
+
+    Both are expansions in Δt: they are applied only to contacts resolved with ω₀Δt ≤
+    :data:`RESOLVED` (ω₀² = Y/m_eff); coarser contacts (Verlet allows ω₀Δt up to 1.5) keep plain
+    sampling, where the expansion would over-correct.
     """
     stiffness, gamma_t, mu, dt = spec.stiffness, spec.gamma_t, spec.mu, spec.dt
     clamp, tangential = spec.clamp_normal, spec.tangential
+    y_dt2 = stiffness * dt * dt
+    resolved2 = RESOLVED * RESOLVED
 
     @ti.func
-    def weights(u, sign):
-        return sign * (u - 0.5), sign * dt * (0.5 * u * (u - 1.0) - 1.0 / 12.0)
+    def weights(u, sign, meff):
+        w0 = sign * (u - 0.5)
+        w1 = sign * dt * (0.5 * u * (u - 1.0) - 1.0 / 12.0)
+        if y_dt2 > resolved2 * meff:
+            w0, w1 = 0.0, 0.0
+        return w0, w1
 
     @ti.func
     def tangential_rate(sign, rate_n, fn0, gt, meff):
@@ -92,7 +108,7 @@ def make_crossing_correction(spec: Spec, law):
     @ti.func
     def crossing(u, sign, vn, gt, meff):
         fn0, ft0, pn0, pt0 = law(0.0, vn, gt, meff)
-        w0, w1 = weights(u, sign)
+        w0, w1 = weights(u, sign, meff)
         rate_n = -stiffness * vn
         if ti.static(clamp):
             if sign < 0.0:
@@ -105,7 +121,7 @@ def make_crossing_correction(spec: Spec, law):
 
     @ti.func
     def force_zero(u, sign, vn, gt, meff):
-        _w0, w1 = weights(u, sign)
+        _w0, w1 = weights(u, sign, meff)
         rate_n = -stiffness * vn
         dft = 0.0
         if ti.static(tangential):
