@@ -37,6 +37,8 @@ def init(arch: str = "cpu", threads: int | None = None, debug: bool = False) -> 
     os.environ.setdefault("TI_LOG_LEVEL", "warn")
     import taichi as ti
 
+    _short_source_info(ti)
+
     if ti.lang.impl.get_runtime().prog is not None:
         # Initialised by someone else in this process (a notebook, another library): a second
         # ti.init would destroy their fields, so adopt it if it is usable, else refuse.
@@ -63,6 +65,27 @@ def init(arch: str = "cpu", threads: int | None = None, debug: bool = False) -> 
         raise TmillError(f"--arch {arch}: not available on this machine (Taichi fell back to the "
                          "CPU); use --arch cpu")
     _state["config"] = want
+
+
+def _short_source_info(ti) -> None:
+    """Make Taichi 1.7's per-AST-node source snippets cheap (file and line only).
+
+    Taichi builds every kernel from its Python AST on first use in a process, even when the
+    compiled kernel then comes from its offline cache, and for every statement and expression
+    it formats a caret-underlined copy of the source line with ``textwrap`` — for error messages
+    that are almost never shown. That was 40 % of tmill's warm start-up (1.0 of 2.5 s). The
+    snippet keeps the file, line and function; set ``TMILL_TAICHI_SOURCE_INFO=full`` to get
+    Taichi's full snippets back (when editing kernels). Only for the pinned Taichi version.
+    """
+    if os.environ.get("TMILL_TAICHI_SOURCE_INFO") == "full" or ti.__version__ != (1, 7, 4):
+        return
+    from taichi.lang.ast import ast_transformer_utils as utils
+
+    def pos_info(ctx, node) -> str:
+        return (f'File "{ctx.file}", line {node.lineno + ctx.lineno_offset}, '
+                f"in {ctx.func.func.__name__}:\n")
+
+    utils.ASTTransformerContext.get_pos_info = pos_info
 
 
 def initialised() -> bool:

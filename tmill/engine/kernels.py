@@ -28,8 +28,8 @@ from tmill.frame import DRUM, WALL_BASE
 
 
 class Kernels:
-    """Compiled entry points: ``advance(K, Ω, step0) -> steps done``, ``measure(Ω)``,
-    ``rebuild()``, ``initialise(Ω)``."""
+    """Compiled entry points: ``advance(K, Ω, step0) -> steps done``, ``measure(Ω, step)``,
+    ``rebuild()``, ``initialise(Ω)`` (the first, third and fourth share one kernel)."""
 
     def __init__(self, spec: Spec, st: State) -> None:
         n = spec.n
@@ -318,11 +318,13 @@ class Kernels:
             return maxd2
 
         @ti.func
-        def correct_all(step, then_predict: ti.template()):
+        def correct_all(step, then_predict):
             """Correct every grain; with ``then_predict`` also predict its next step while its
             state is in registers (one pass over memory instead of two; same arithmetic, so
             bitwise the same as separate loops). Returns the largest squared displacement
-            since the last list build (of the predicted positions)."""
+            since the last list build (of the predicted positions). ``then_predict`` is a
+            run-time flag (one well-predicted branch per grain): a template would compile
+            the loop twice, and compiling — even from Taichi's cache — is start-up time."""
             maxd2 = 0.0
             for i in range(n):
                 if ti.static(crossings):
@@ -335,34 +337,46 @@ class Kernels:
                     st.fault[None] = FAULT_NAN
                     st.fault_step[None] = step
                     st.fault_grain[None] = i
-                if ti.static(then_predict):
+                if then_predict:
                     predict(i)
                     maxd2 = ti.max(maxd2, displacement2(i))
             return maxd2
 
         @ti.kernel
-        def advance(nsteps: ti.i32, omega: ti.f64, step0: ti.i64) -> ti.i32:
+        def run(mode: ti.i32, nsteps: ti.i32, omega: ti.f64, step0: ti.i64) -> ti.i32:
+            """mode 0: ``nsteps`` steps; 1: start the scheme with the true initial accelerations
+            in q₂ (higher orders zero); 2: build the list. One kernel for the three, so the
+            force routine is compiled (and loaded from Taichi's cache) once."""
             ti.loop_config(serialize=True)
             for _ in range(1):
                 st.steps_done[None] = 0
-                maxd2 = predict_all()
-                for s in range(nsteps):
-                    if st.fault[None] == 0:
+                maxd2 = 0.0
+                if mode == 0:
+                    maxd2 = predict_all()
+                elif mode == 1:
+                    for i in range(n):
+                        st.x_prev[i] = pos(i)
+                else:
+                    maxd2 = 2.0 * rebuild_d2 + 1.0
+                for s in range(nsteps if mode == 0 else 1):
+                    if st.fault[None] == 0 or mode == 2:
                         step = step0 + s
                         if maxd2 > rebuild_d2:
                             rebuild()
-                        torque, power_n, power_t = forces(step, omega, False)
-                        st.torque_sum[None] += torque
-                        st.torque_steps[None] += 1
-                        st.work[None] += torque * omega * dt
-                        if ti.static(track):
-                            st.diss_n[None] += power_n * dt
-                            st.diss_t[None] += power_t * dt
-                        if s < nsteps - 1:
-                            maxd2 = correct_all(step, True)
-                        else:
-                            correct_all(step, False)
-                        st.steps_done[None] += 1
+                        if mode != 2:
+                            torque, power_n, power_t = forces(step, omega, False)
+                            if mode == 1:
+                                for i in range(n):
+                                    q[2, i] = 0.5 * dt * dt * acceleration(i)
+                            else:
+                                st.torque_sum[None] += torque
+                                st.torque_steps[None] += 1
+                                st.work[None] += torque * omega * dt
+                                if ti.static(track):
+                                    st.diss_n[None] += power_n * dt
+                                    st.diss_t[None] += power_t * dt
+                                maxd2 = correct_all(step, s < nsteps - 1)
+                                st.steps_done[None] += 1
             return st.steps_done[None]
 
         @ti.kernel
@@ -376,27 +390,10 @@ class Kernels:
                         st.fault_grain[None] = i
                 forces(step, omega, True)
 
-        @ti.kernel
-        def rebuild_kernel():
-            ti.loop_config(serialize=True)
-            for _ in range(1):
-                rebuild()
-
-        @ti.kernel
-        def initialise(omega: ti.f64):
-            # Start the scheme with the true initial acceleration in q₂ (higher orders zero).
-            ti.loop_config(serialize=True)
-            for _ in range(1):
-                for i in range(n):
-                    st.x_prev[i] = pos(i)
-                forces(0, omega, False)
-                for i in range(n):
-                    q[2, i] = 0.5 * dt * dt * acceleration(i)
-
-        self.advance = advance
+        self.advance = lambda nsteps, omega, step0: run(0, nsteps, omega, step0)
+        self.initialise = lambda omega: run(1, 0, omega, 0)
+        self.rebuild = lambda: run(2, 0, 0.0, 0)
         self.measure = measure
-        self.rebuild = rebuild_kernel
-        self.initialise = initialise
         # Building blocks for the parallel step (parallel.py).
         self.funcs = dict(
             pos=pos, velocity=velocity, predict=predict, correct=correct,

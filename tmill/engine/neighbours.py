@@ -9,7 +9,7 @@ and the slot order.
 
 With ``spatial_sort`` each build also moves the grains into cell order (the counting sort's
 output, stable within a cell): a grain's partners then sit a few slots away in memory, not
-anywhere among N (−14 % per step at N = 12 800). ``ident[k]`` is the scene's index of the grain
+anywhere among N (−16 % per step at N = 12 800). ``ident[k]`` is the scene's index of the grain
 in slot k; :class:`~tmill.engine.simulation.Simulation` maps every result back through it. The
 sort is idempotent for unchanged ``x_ref`` (stable), so rebuilding from a checkpoint's ``x_ref``
 reproduces the slot order and the list exactly.
