@@ -80,3 +80,25 @@ def test_parallel_run_is_bitwise_identical_for_any_thread_count(run_cli, tmp_pat
         assert r.returncode == 0, r.stderr
         outs.append(out)
     assert_same_datasets(*outs)
+
+
+@pytest.mark.parametrize("sort", [True, False])
+def test_parallel_build_is_the_serial_build_slot_for_slot(sort):
+    """Grid, slot order, list and list order from the parallel build equal the serial one's,
+    and the list still equals brute force after the grains have moved."""
+    from test_neighbours import check
+
+    sims = []
+    for parallel in ("off", "on"):
+        sc = load_scene({"grains": {"count": 300, "radius": [0.05, 0.11], "seed": 11},
+                         "mill": {"diameter": 4.0},
+                         "engine": {"skin": 0.03, "parallel": parallel, "spatial_sort": sort}})
+        sims.append(Simulation(sc))
+    a, b = (s._st for s in sims)
+    for name in ("ident", "nb_start", "nb_list", "cell_start", "cell_grains", "x_ref"):
+        assert np.array_equal(getattr(a, name).to_numpy(), getattr(b, name).to_numpy()), name
+    sims[1].run(steps=3000)
+    assert sims[1].rebuilds > 2
+    check(sims[1])
+    for s in sims:
+        s.close()

@@ -40,7 +40,7 @@ class Kernels:
         clamp_kinks = crossings and spec.clamp_normal
         stiffness, gamma_n = spec.stiffness, spec.gamma_n
         predict, correct, velocity = make_integrator(spec, st)
-        _cell_of, rebuild, displacement2 = make_neighbours(spec, st)
+        cell_of, rebuild, displacement2, build_parts = make_neighbours(spec, st)
         q, radius, mass = st.q, st.radius, st.mass
         guard = spec.guard_overlap
         rebuild_d2 = (0.45 * spec.skin) ** 2
@@ -398,6 +398,7 @@ class Kernels:
         self.funcs = dict(
             pos=pos, velocity=velocity, predict=predict, correct=correct,
             acceleration=acceleration, displacement2=displacement2, rebuild=rebuild,
+            cell_of=cell_of, **build_parts,
             pair_kinematics=pair_kinematics, crossing=crossing, crossing_fraction=crossing_fraction,
             clamp_kink=clamp_kink, flag_overlap=flag_overlap, law=law, walls_of=walls_of,
         )

@@ -15,7 +15,7 @@ sort is idempotent for unchanged ``x_ref`` (stable), so rebuilding from a checkp
 reproduces the slot order and the list exactly.
 """
 
-from __future__ import annotations
+# No "from __future__ import annotations": Taichi reads ti.template() annotations as objects.
 
 import taichi as ti
 
@@ -26,7 +26,8 @@ HALF_STENCIL = ((0, 0), (1, -1), (1, 0), (1, 1), (0, 1))
 
 
 def make_neighbours(spec: Spec, st: State):
-    """Return ``(cell_of(x), rebuild(), displacement2(i))`` Taichi functions for ``spec``."""
+    """Return ``(cell_of(x), rebuild(), displacement2(i), parts)`` Taichi functions for
+    ``spec``; ``parts`` holds the pieces the parallel build reuses (``partners``, ``permute``)."""
     n = spec.n
     lo_x, lo_y = spec.grid_lo
     inv_cell = 1.0 / spec.cell
@@ -69,6 +70,35 @@ def make_neighbours(spec: Spec, st: State):
         return cx, cy
 
     @ti.func
+    def partners(i, k0, write: ti.template()):
+        """Count grain i's list partners (at ``x_ref``) and, with ``write``, store them from
+        list slot ``k0`` on. Half stencil: own cell (partners j > i) and four forward cells (all
+        partners), so each pair is listed once, with half the distance tests of a full scan."""
+        k = k0
+        xi = st.x_ref[i]
+        ri = radius[i]
+        cx, cy = cell_of(xi)
+        for o in ti.static(range(5)):
+            dx, dy = ti.static(HALF_STENCIL[o])
+            gx, gy = cx + dx, cy + dy
+            if 0 <= gx < ncx and 0 <= gy < ncy:
+                c = gx * ncy + gy
+                for s in range(st.cell_start[c], st.cell_start[c + 1]):
+                    j = st.cell_grains[s]
+                    if ti.static(o > 0) or j > i:
+                        cut = ri + radius[j] + skin
+                        d = xi - st.x_ref[j]
+                        if d.dot(d) < cut * cut:
+                            if ti.static(write):
+                                if k < capacity:
+                                    st.nb_list[k] = j
+                                else:
+                                    st.fault[None] = FAULT_CAPACITY
+                                    st.fault_grain[None] = i
+                            k += 1
+        return k - k0
+
+    @ti.func
     def rebuild():
         for c in range(ncx * ncy):
             st.cell_count[c] = 0
@@ -93,28 +123,7 @@ def make_neighbours(spec: Spec, st: State):
         k = 0
         for i in range(n):
             st.nb_start[i] = k
-            xi = st.x_ref[i]
-            ri = radius[i]
-            cx, cy = cell_of(xi)
-            # Half stencil: own cell (partners j > i) and four forward cells (all partners), so
-            # each pair is listed once and found with half the distance tests of a full scan.
-            for o in ti.static(range(5)):
-                dx, dy = ti.static(HALF_STENCIL[o])
-                gx, gy = cx + dx, cy + dy
-                if 0 <= gx < ncx and 0 <= gy < ncy:
-                    c = gx * ncy + gy
-                    for s in range(st.cell_start[c], st.cell_start[c + 1]):
-                        j = st.cell_grains[s]
-                        if ti.static(o > 0) or j > i:
-                            cut = ri + radius[j] + skin
-                            d = xi - st.x_ref[j]
-                            if d.dot(d) < cut * cut:
-                                if k < capacity:
-                                    st.nb_list[k] = j
-                                else:
-                                    st.fault[None] = FAULT_CAPACITY
-                                    st.fault_grain[None] = i
-                                k += 1
+            k += partners(i, k, True)
         st.nb_start[n] = ti.min(k, capacity)
         st.rebuilds[None] += 1
 
@@ -123,4 +132,5 @@ def make_neighbours(spec: Spec, st: State):
         d = ti.Vector([q[0, i][0], q[0, i][1]]) - st.x_ref[i]
         return d.dot(d)
 
-    return cell_of, rebuild, displacement2
+    return cell_of, rebuild, displacement2, {"partners": partners,
+                                             "permute": permute_into_cell_order}

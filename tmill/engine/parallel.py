@@ -1,9 +1,9 @@
 """The parallel step: the same physics as kernels.py, for large N and for GPUs.
 
-One kernel launch per step, four tasks in a fixed order:
+Per step: if some grain moved more than 0.45 × skin since the last build, the parallel build of
+the Verlet list and its transpose (parallel_build.py, slot for slot the serial build's result);
+then one kernel launch, three tasks in a fixed order:
 
-1. (serial) rebuild the Verlet list — and its transpose — if some grain moved more than
-   0.45 × skin since the last build;
 2. (parallel over grains) every listed pair's force, written to its list slot: no two threads
    write the same memory, so nothing is summed in a thread-dependent order;
 3. (parallel over blocks of grains) each grain gathers its force in a fixed order — its own
@@ -17,6 +17,9 @@ the displacements, which is exact). It is not bitwise the serial path's (the for
 another order), and costs more work per step (every pair force is stored and read back, and a
 launch per step): it wins only where the threads outweigh that (docs/model.md has the figures).
 Frames (``measure``) and the start-up (``initialise``) use the serial kernels.
+
+(The tasks are numbered from 2: task 1, the rebuild, is its own kernel, launched from Python
+when the previous step's largest displacement asks for it.)
 """
 
 # No "from __future__ import annotations": Taichi reads kernel annotations as objects.
@@ -24,6 +27,7 @@ Frames (``measure``) and the start-up (``initialise``) use the serial kernels.
 import taichi as ti
 
 from tmill.engine.kernels import Kernels
+from tmill.engine.parallel_build import TransposedList, make_parallel_build
 from tmill.engine.spec import Spec
 from tmill.engine.state import FAULT_NAN, State
 
@@ -38,7 +42,7 @@ class ParallelKernels:
     def __init__(self, spec: Spec, st: State, serial: Kernels) -> None:
         f = serial.funcs
         pos, velocity, predict, correct = f["pos"], f["velocity"], f["predict"], f["correct"]
-        acceleration, displacement2, rebuild = f["acceleration"], f["displacement2"], f["rebuild"]
+        acceleration, displacement2 = f["acceleration"], f["displacement2"]
         pair_kinematics, law, flag_overlap = f["pair_kinematics"], f["law"], f["flag_overlap"]
         crossing, crossing_fraction, clamp_kink = (f["crossing"], f["crossing_fraction"],
                                                    f["clamp_kink"])
@@ -54,42 +58,21 @@ class ParallelKernels:
         fb = ti.FieldsBuilder()
         pair_f = ti.Vector.field(3, ti.f64)  # (F_x, F_y, F_T) on the slot's owner, dyn
         pair_p = ti.Vector.field(2, ti.f64) if track else None  # dissipation of the pair, erg/s
-        t_start, t_count, t_list = ti.field(ti.i32), ti.field(ti.i32), ti.field(ti.i32)
         part = ti.Vector.field(3, ti.f64)  # per block: drum torque, P_n, P_t
         maxd2, active = ti.field(ti.f64), ti.field(ti.i32)
-        fb.dense(ti.i, spec.nb_capacity).place(pair_f, t_list)
+        fb.dense(ti.i, spec.nb_capacity).place(pair_f)
         if track:
             fb.dense(ti.i, spec.nb_capacity).place(pair_p)
-        fb.dense(ti.i, n + 1).place(t_start)
-        fb.dense(ti.i, n).place(t_count)
         fb.dense(ti.i, nblocks).place(part)
         fb.place(maxd2, active)
+        tr = TransposedList(fb, spec)
+        t_start, t_list = tr.start, tr.slots
+        build = make_parallel_build(spec, st, f, tr, fb)
         self._tree = fb.finalize()
-
-        @ti.func
-        def transpose():
-            """For each grain j, the list slots that name it as the partner, ascending."""
-            for j in range(n):
-                t_count[j] = 0
-            for s in range(st.nb_start[n]):
-                t_count[st.nb_list[s]] += 1
-            running = 0
-            for j in range(n):
-                t_start[j] = running
-                running += t_count[j]
-                t_count[j] = 0
-            t_start[n] = running
-            for s in range(st.nb_start[n]):
-                j = st.nb_list[s]
-                t_list[t_start[j] + t_count[j]] = s
-                t_count[j] += 1
 
         @ti.kernel
         def rebuild_kernel():
-            ti.loop_config(serialize=True)
-            for _ in range(1):
-                rebuild()
-                transpose()
+            build()
 
         @ti.kernel
         def predict_kernel():
@@ -100,12 +83,7 @@ class ParallelKernels:
 
         @ti.kernel
         def step_kernel(omega: ti.f64, step: ti.i64, then_predict: ti.i32):
-            ti.loop_config(serialize=True)
-            for _ in range(1):
-                active[None] = 1 if st.fault[None] == 0 else 0
-                if active[None] == 1 and maxd2[None] > rebuild_d2:
-                    rebuild()
-                    transpose()
+            active[None] = 1 if st.fault[None] == 0 else 0
             for i in range(n):
                 if active[None] == 1:
                     xi, xpi, vi, ri, mi = pos(i), st.x_prev[i], velocity(i), radius[i], mass[i]
@@ -203,6 +181,8 @@ class ParallelKernels:
             st.steps_done[None] = 0
             predict_kernel()
             for s in range(nsteps):
+                if maxd2[None] > rebuild_d2:
+                    rebuild_kernel()
                 step_kernel(omega, step0 + s, 1 if s < nsteps - 1 else 0)
             return int(st.steps_done[None])
 

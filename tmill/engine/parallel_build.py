@@ -1,0 +1,126 @@
+"""The cell grid, the Verlet list and its transpose, built in parallel — slot for slot the same
+as the serial build of neighbours.py.
+
+Counts are summed with atomics (integers: exact in any order) and turned into offsets by a
+blocked prefix sum; slots claimed atomically are then sorted in place — a cell's grains by
+index, a grain's transposed entries by list slot — so nothing depends on thread scheduling.
+The list itself is written per grain at its offset, in the serial build's order. Call
+``build()`` at the top level of a kernel: its loops are the kernel's parallel tasks.
+"""
+
+# No "from __future__ import annotations": Taichi reads kernel annotations as objects.
+
+import taichi as ti
+
+from tmill.engine.spec import Spec
+from tmill.engine.state import FAULT_CAPACITY, State
+
+#: Elements per block of the prefix sums.
+SCAN_BLOCK = 1024
+
+
+class TransposedList:
+    """For each grain j, the list slots that name it as the partner (ascending), CSR form."""
+
+    def __init__(self, fb: ti.FieldsBuilder, spec: Spec) -> None:
+        n = spec.n
+        self.start, self.count, self.slots = ti.field(ti.i32), ti.field(ti.i32), ti.field(ti.i32)
+        fb.dense(ti.i, n + 1).place(self.start)
+        fb.dense(ti.i, n).place(self.count)
+        fb.dense(ti.i, spec.nb_capacity).place(self.slots)
+
+
+def make_parallel_build(spec: Spec, st: State, funcs: dict, tr: TransposedList,
+                        fb: ti.FieldsBuilder):
+    """Return the ``build()`` Taichi function (grid, permutation, list, transpose)."""
+    n, ncells, capacity = spec.n, spec.n_cells, spec.nb_capacity
+    ncy = spec.ncy
+    cell_of, partners, permute, pos = funcs["cell_of"], funcs["partners"], funcs["permute"], \
+        funcs["pos"]
+    sort = spec.spatial_sort
+    cell_id, nb_count = ti.field(ti.i32), ti.field(ti.i32)
+    blocks = ti.field(ti.i32)
+    fb.dense(ti.i, n).place(cell_id, nb_count)
+    fb.dense(ti.i, (max(ncells, n) + SCAN_BLOCK - 1) // SCAN_BLOCK + 1).place(blocks)
+
+    @ti.func
+    def scan(count: ti.template(), start: ti.template(), m: ti.template()):
+        """start[k] = Σ_{l<k} count[l] for k ≤ m (``m`` a Python int)."""
+        nblocks = ti.static((m + SCAN_BLOCK - 1) // SCAN_BLOCK)
+        for b in range(nblocks):
+            total = 0
+            for k in range(b * SCAN_BLOCK, ti.min((b + 1) * SCAN_BLOCK, m)):
+                total += count[k]
+            blocks[b] = total
+        ti.loop_config(serialize=True)
+        for _ in range(1):
+            running = 0
+            for b in range(nblocks):
+                total = blocks[b]
+                blocks[b] = running
+                running += total
+            start[m] = running
+        for b in range(nblocks):
+            running = blocks[b]
+            for k in range(b * SCAN_BLOCK, ti.min((b + 1) * SCAN_BLOCK, m)):
+                start[k] = running
+                running += count[k]
+
+    @ti.func
+    def sort_range(a: ti.template(), lo, hi):
+        """Insertion sort of a[lo:hi] (ranges of a few entries)."""
+        for k in range(lo + 1, hi):
+            v = a[k]
+            m = k
+            while m > lo and a[m - 1] > v:
+                a[m] = a[m - 1]
+                m -= 1
+            a[m] = v
+
+    @ti.func
+    def build():
+        for c in range(ncells):
+            st.cell_count[c] = 0
+        for i in range(n):
+            x = pos(i)
+            st.x_ref[i] = x
+            cx, cy = cell_of(x)
+            cell_id[i] = cx * ncy + cy
+            ti.atomic_add(st.cell_count[cell_id[i]], 1)
+        scan(st.cell_count, st.cell_start, ncells)
+        for c in range(ncells):
+            st.cell_count[c] = 0  # the fill cursor
+        for i in range(n):
+            c = cell_id[i]
+            st.cell_grains[st.cell_start[c] + ti.atomic_add(st.cell_count[c], 1)] = i
+        for c in range(ncells):
+            sort_range(st.cell_grains, st.cell_start[c], st.cell_start[c + 1])
+        if ti.static(sort):
+            permute()
+        for i in range(n):
+            nb_count[i] = partners(i, 0, False)
+        scan(nb_count, st.nb_start, n)
+        for i in range(n):
+            if st.nb_start[i + 1] <= capacity:
+                partners(i, st.nb_start[i], True)
+        ti.loop_config(serialize=True)
+        for _ in range(1):
+            if st.nb_start[n] > capacity:
+                st.fault[None] = FAULT_CAPACITY
+                st.fault_grain[None] = 0
+                st.nb_start[n] = capacity
+            st.rebuilds[None] += 1
+        for j in range(n):
+            tr.count[j] = 0
+        for s in range(st.nb_start[n]):
+            ti.atomic_add(tr.count[st.nb_list[s]], 1)
+        scan(tr.count, tr.start, n)
+        for j in range(n):
+            tr.count[j] = 0
+        for s in range(st.nb_start[n]):
+            j = st.nb_list[s]
+            tr.slots[tr.start[j] + ti.atomic_add(tr.count[j], 1)] = s
+        for j in range(n):
+            sort_range(tr.slots, tr.start[j], tr.start[j + 1])
+
+    return build
