@@ -8,11 +8,12 @@ the partner to i) and t = (−n_y, n_x); the partner gets the opposite force. To
 
 The law knows nothing about how it is applied (grain pairs, drum, straight walls): kernels.py does.
 
-The dashpot makes the force jump by −m_eff γ_N v_n where a contact starts and ends, and its spring
-part has a kink there; an integrator that samples forces once per step sees the jump at a step
-boundary instead of where it happens, an O(γ_N Δt) error in e_n that depends on the phase of the
-crossing within the step (up to 1.6e-3 at Δt = t_c/50). :func:`make_crossing_correction` gives the
-missing impulse as a one-step force correction, exact to O(Δt²) in the impulse (docs/model.md).
+The dashpot makes the normal force jump by −m_eff γ_N v_n where a contact starts and ends, and
+its spring part has a kink there; an integrator that samples forces once per step sees the jump
+at a step boundary instead of where it happens, an O(γ_N Δt) error in e_n that depends on the
+phase of the crossing within the step (up to 1.6e-3 at Δt = t_c/50).
+:func:`make_crossing_correction` gives the missing impulse as a one-step correction of the normal
+force, exact to O(Δt²) in the impulse (docs/model.md).
 """
 
 from __future__ import annotations
@@ -58,27 +59,31 @@ RESOLVED = 0.6
 
 
 def make_crossing_correction(spec: Spec, law):
-    """Return ``(crossing, force_zero)``, the one-step corrections where the force is not smooth.
+    """Return ``(crossing, force_zero)``, the one-step corrections of the normal force where it
+    is not smooth in time.
 
-    ``crossing(u, sign, vn, gt, meff) -> (dF_N, dF_T, dP_n, dP_t)``: a contact that started
-    (``sign`` = +1) or ended (−1) a fraction ``u`` ∈ [0, 1] of a step ago, where its overlap
-    crossed zero, gets δF = sign·[F₀(u − ½) + Ḟ₀ Δt (u(u − 1)/2 − 1/12)] at the first step after
-    the crossing, with F₀ the law at zero overlap and Ḟ₀ its rate there on the contact side
-    (spring: −Y v_n). Sampling a force that starts at t − uΔt with trapezoidal weights (Gear's
-    agree to this order; Verlet's are trapezoidal) misses exactly that impulse (Euler–Maclaurin
-    at the start of the sum); the right-Riemann sums of the energy ledger miss the same, so the
-    dissipation rates get the first-order term too.
+    ``crossing(u, sign, vn, meff) -> (dF_N, dP_n)``: a contact that started (``sign`` = +1) or
+    ended (−1) a fraction ``u`` ∈ [0, 1] of a step ago, where its overlap crossed zero, gets
+    δF_N = sign·[F₀(u − ½) + Ḟ₀ Δt (u(u − 1)/2 − 1/12)] at the first step after the crossing,
+    with F₀ the law at zero overlap and Ḟ₀ = −Y v_n its rate there on the contact side.
+    Sampling a force that starts at t − uΔt with trapezoidal weights (Gear's agree to this
+    order; Verlet's are trapezoidal) misses exactly that impulse (Euler–Maclaurin at the start
+    of the sum); the right-Riemann sum of the dashpot's dissipation misses the same, so its rate
+    gets the first-order term too.
 
-    ``force_zero(u, sign, vn, gt, meff) -> (dF_N, dF_T)``: with ``clamp_normal`` the force also
-    has a kink where Yξ − m_eff γ_N v_n crosses zero inside a contact; only the Ḟ₀ term remains.
-    Units: dyn for forces, erg/s for the rates.
+    ``force_zero(u, sign, vn, meff) -> dF_N``: with ``clamp_normal`` the normal force also has a
+    kink where Yξ − m_eff γ_N v_n crosses zero inside a contact; only the Ḟ₀ term remains.
 
-    Both are expansions in Δt: they are applied only to contacts resolved with ω₀Δt ≤
-    :data:`RESOLVED` (ω₀² = Y/m_eff); coarser contacts (Verlet allows ω₀Δt up to 1.5) keep plain
-    sampling, where the expansion would over-correct.
+    The tangential force is left to plain sampling: its cap μ|F_N| passes through zero wherever
+    F_N does (just before release, clamped or not), so near the end of a contact F_T is not the
+    smooth function a local expansion needs; correcting it like F_N doubled the worst ε_t error
+    (1.2e-2 against 5.7e-3 at g_t/g_n = 0.3, 22 steps per contact). Both corrections are
+    expansions in Δt: they are applied only to contacts resolved with ω₀Δt ≤ :data:`RESOLVED`
+    (ω₀² = Y/m_eff); coarser contacts (Verlet allows ω₀Δt up to 1.5) keep plain sampling, where
+    the expansion would over-correct. Units: dyn, erg/s.
     """
-    stiffness, gamma_t, mu, dt = spec.stiffness, spec.gamma_t, spec.mu, spec.dt
-    clamp, tangential = spec.clamp_normal, spec.tangential
+    stiffness, dt = spec.stiffness, spec.dt
+    clamp = spec.clamp_normal
     y_dt2 = stiffness * dt * dt
     resolved2 = RESOLVED * RESOLVED
 
@@ -91,41 +96,18 @@ def make_crossing_correction(spec: Spec, law):
         return w0, w1
 
     @ti.func
-    def tangential_rate(sign, rate_n, fn0, gt, meff):
-        """Rate of F_T on the contact side: sliding, F_T = ∓μ|F_N| follows the normal force;
-        sticking, the viscous force's rate is O(γ_T/ω₀) smaller and left out."""
-        rate_t = 0.0
-        if meff * gamma_t * ti.abs(gt) > mu * ti.abs(fn0):
-            # d|F_N|/dt where the force is on; at F₀ = 0 it grows into the contact side.
-            d_abs = sign * ti.abs(rate_n)
-            if fn0 > 0.0:
-                d_abs = rate_n
-            elif fn0 < 0.0:
-                d_abs = -rate_n
-            rate_t = -mu * d_abs if gt > 0.0 else mu * d_abs
-        return rate_t
-
-    @ti.func
-    def crossing(u, sign, vn, gt, meff):
-        fn0, ft0, pn0, pt0 = law(0.0, vn, gt, meff)
+    def crossing(u, sign, vn, meff):
+        fn0, _ft0, pn0, _pt0 = law(0.0, vn, 0.0, meff)
         w0, w1 = weights(u, sign, meff)
         rate_n = -stiffness * vn
         if ti.static(clamp):
             if sign < 0.0:
                 rate_n = 0.0  # a clamped force is already zero where the overlap ends
-        dfn = fn0 * w0 + rate_n * w1
-        dft = 0.0
-        if ti.static(tangential):
-            dft = ft0 * w0 + tangential_rate(sign, rate_n, fn0, gt, meff) * w1
-        return dfn, dft, pn0 * w0, pt0 * w0
+        return fn0 * w0 + rate_n * w1, pn0 * w0
 
     @ti.func
-    def force_zero(u, sign, vn, gt, meff):
+    def force_zero(u, sign, vn, meff):
         _w0, w1 = weights(u, sign, meff)
-        rate_n = -stiffness * vn
-        dft = 0.0
-        if ti.static(tangential):
-            dft = tangential_rate(sign, rate_n, 0.0, gt, meff) * w1
-        return rate_n * w1, dft
+        return -stiffness * vn * w1
 
     return crossing, force_zero

@@ -81,18 +81,18 @@ class Kernels:
             return u
 
         @ti.func
-        def clamp_kink(xi, xi_prev, vn, gt, meff):
+        def clamp_kink(xi, xi_prev, vn, meff):
             """Correction where a clamped force reached (or left) zero since the previous
             evaluation, at which the contact overlapped (now it may have ended too: the force
             is extrapolated past ξ = 0). The previous force is taken at the current v_n, exact
             to first order since the contact force, hence its acceleration, is ~0 there."""
-            dfn, dft = 0.0, 0.0
+            dfn = 0.0
             f_now = stiffness * xi - meff * gamma_n * vn
             f_prev = stiffness * xi_prev - meff * gamma_n * vn
             if (f_now > 0.0) != (f_prev > 0.0):
                 sign = 1.0 if f_now > 0.0 else -1.0
-                dfn, dft = force_zero(crossing_fraction(f_now, f_prev), sign, vn, gt, meff)
-            return dfn, dft
+                dfn = force_zero(crossing_fraction(f_now, f_prev), sign, vn, meff)
+            return dfn
 
         @ti.func
         def pair_kinematics(xi, vi, ri, mi, j, d, dist2):
@@ -137,13 +137,11 @@ class Kernels:
             if ti.static(crossings and not rec):
                 if touching != (xi_prev > 0.0):
                     sign = 1.0 if touching else -1.0
-                    dfn, dft, dpn, dpt = crossing(crossing_fraction(xi, xi_prev), sign, vn,
-                                                  gt, meff)
-                    fn, ft, pn, pt = fn + dfn, ft + dft, pn + dpn, pt + dpt
+                    dfn, dpn = crossing(crossing_fraction(xi, xi_prev), sign, vn, meff)
+                    fn, pn = fn + dfn, pn + dpn
                 if ti.static(clamp_kinks):
                     if xi_prev > 0.0:
-                        dfn, dft = clamp_kink(xi, xi_prev, vn, gt, meff)
-                        fn, ft = fn + dfn, ft + dft
+                        fn += clamp_kink(xi, xi_prev, vn, meff)
             f = fn * nrm + ft * t
             st.force[i] += ti.Vector([f[0], f[1], -ri * ft])
             return ft, pn, pt
@@ -246,9 +244,7 @@ class Kernels:
                             dp = xpi - st.x_prev[j]
                             dp2 = dp.dot(dp)
                             if dp2 < rsum * rsum:  # touching before too (else: an onset)
-                                dfn, dft = clamp_kink(overlap, rsum - ti.sqrt(dp2), vn, gt,
-                                                      meff)
-                                fn, ft = fn + dfn, ft + dft
+                                fn += clamp_kink(overlap, rsum - ti.sqrt(dp2), vn, meff)
                         f = fn * nrm + ft * t
                         fi += ti.Vector([f[0], f[1], -ri * ft])
                         st.force[j] += ti.Vector([-f[0], -f[1], -rj * ft])
@@ -280,23 +276,20 @@ class Kernels:
                     d = xi - pos(j)
                     dist2 = d.dot(d)
                     rsum = ri + radius[j]
-                    nrm, t, overlap, vn, gt, meff, rj = pair_kinematics(xi, vi, ri, mass[i], j,
-                                                                        d, dist2)
+                    nrm, _t, overlap, vn, _gt, meff, _rj = pair_kinematics(xi, vi, ri, mass[i],
+                                                                           j, d, dist2)
                     dp = st.x_prev[i] - st.x_prev[j]
                     overlap_prev = rsum - ti.sqrt(dp.dot(dp))
                     sign = 1.0 if dist2 < rsum * rsum else -1.0
-                    fn, ft, pn, pt = crossing(crossing_fraction(overlap, overlap_prev), sign, vn,
-                                              gt, meff)
+                    fn, pn = crossing(crossing_fraction(overlap, overlap_prev), sign, vn, meff)
                     if ti.static(clamp_kinks):
                         if sign < 0.0:  # the clamped force may have reached zero in this step
-                            dfn, dft = clamp_kink(overlap, overlap_prev, vn, gt, meff)
-                            fn, ft = fn + dfn, ft + dft
-                    f = fn * nrm + ft * t
-                    st.force[i] += ti.Vector([f[0], f[1], -ri * ft])
-                    st.force[j] += ti.Vector([-f[0], -f[1], -rj * ft])
+                            fn += clamp_kink(overlap, overlap_prev, vn, meff)
+                    f = fn * nrm  # normal only: no torque
+                    st.force[i] += ti.Vector([f[0], f[1], 0.0])
+                    st.force[j] += ti.Vector([-f[0], -f[1], 0.0])
                     if ti.static(track):
                         power_n += pn
-                        power_t += pt
             return torque, power_n, power_t
 
         @ti.func

@@ -4,22 +4,20 @@ Per step: if some grain moved more than 0.45 × skin since the last build, the p
 the Verlet list and its transpose (parallel_build.py, slot for slot the serial build's result);
 then one kernel launch, three tasks in a fixed order:
 
-2. (parallel over grains) every listed pair's force, written to its list slot: no two threads
+1. (parallel over grains) every listed pair's force, written to its list slot: no two threads
    write the same memory, so nothing is summed in a thread-dependent order;
-3. (parallel over blocks of grains) each grain gathers its force in a fixed order — its own
+2. (parallel over blocks of grains) each grain gathers its force in a fixed order — its own
    slots, then the slots that list it as the partner (the transposed list, ascending), then the
    drum and the walls — and is corrected and predicted at once; each block sums its drum torque
    and dissipation in grain order;
-4. (serial) the block sums are added in block order to the run's accumulators.
+3. (serial) the block sums are added in block order to the run's accumulators.
 
-So the result is bitwise the same for any number of threads (the only atomic is the maximum of
-the displacements, which is exact). It is not bitwise the serial path's (the force sums run in
-another order), and costs more work per step (every pair force is stored and read back, and a
-launch per step): it wins only where the threads outweigh that (docs/model.md has the figures).
+So the result is bitwise the same for any number of threads (the only float atomic is the maximum
+of the displacements, which is exact; the build's integer atomics are sorted away). It is not
+bitwise the serial path's (the force sums run in another order), and costs more work per step
+(every pair force is stored and read back, and a launch per step): it wins only where the threads
+outweigh that (docs/model.md has the figures).
 Frames (``measure``) and the start-up (``initialise``) use the serial kernels.
-
-(The tasks are numbered from 2: task 1, the rebuild, is its own kernel, launched from Python
-when the previous step's largest displacement asks for it.)
 """
 
 # No "from __future__ import annotations": Taichi reads kernel annotations as objects.
@@ -111,15 +109,12 @@ class ParallelKernels:
                                 overlap_prev = rsum - ti.sqrt(dp2)
                                 if crossed:
                                     sign = 1.0 if touching else -1.0
-                                    dfn, dft, dpn, dpt = crossing(
-                                        crossing_fraction(overlap, overlap_prev), sign, vn, gt,
-                                        meff)
-                                    fn, ft, pn, pt = fn + dfn, ft + dft, pn + dpn, pt + dpt
+                                    dfn, dpn = crossing(crossing_fraction(overlap, overlap_prev),
+                                                        sign, vn, meff)
+                                    fn, pn = fn + dfn, pn + dpn
                                 if ti.static(clamp_kinks):
                                     if touching != crossed:  # overlapped at the last evaluation
-                                        dfn, dft = clamp_kink(overlap, overlap_prev, vn, gt,
-                                                              meff)
-                                        fn, ft = fn + dfn, ft + dft
+                                        fn += clamp_kink(overlap, overlap_prev, vn, meff)
                             fv = fn * nrm + ft * t
                             fx, fy = fv[0], fv[1]
                         pair_f[s] = ti.Vector([fx, fy, ft])

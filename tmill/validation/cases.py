@@ -111,7 +111,8 @@ class ObliqueResult:
 
 def oblique(g_n: float, g_t: float, wall: bool, radius: float = 0.08, dt: float | None = None,
             steps_per_contact: float = 50.0, scheme: str = "gear5", c0: float = 0.15,
-            clamp: bool = True, contact: dict[str, Any] | None = None) -> ObliqueResult:
+            clamp: bool = True, contact: dict[str, Any] | None = None,
+            integrator: dict[str, Any] | None = None) -> ObliqueResult:
     """An impact with normal speed ``g_n`` and tangential surface speed ``g_t`` (cm/s).
 
     ``wall=True``: one disc on the flat wall y = 0; otherwise two equal discs meeting along x.
@@ -134,7 +135,7 @@ def oblique(g_n: float, g_t: float, wall: bool, radius: float = 0.08, dt: float 
                   "radii": [radius, radius],
                   "velocities": [[0.5 * g_n, -0.5 * g_t], [-0.5 * g_n, 0.5 * g_t]]}
         walls = None
-    sc = _scene(grains, dt, scheme, c0, contact, walls)
+    sc = _scene(grains, dt, scheme, c0, contact, walls, integrator=integrator)
     sim = Simulation(sc)
     n_steps = int((gap / g_n + 3.0 * probe.contact_time()) / dt) + 2
     sim.run(steps=n_steps)
