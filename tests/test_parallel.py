@@ -72,11 +72,14 @@ def test_parallel_energy_ledger_closes():
 
 
 def test_parallel_run_is_bitwise_identical_for_any_thread_count(run_cli, tmp_path):
+    # 600 grains: more than two blocks of the per-block sums (parallel.BLOCK = 256), so the
+    # block partial sums really are computed by different threads.
     outs = []
     for threads in (1, 2):
         out = tmp_path / f"t{threads}.h5"
         r = run_cli("run", SMALL, "--out", out, "--threads", threads, "--set",
-                    "engine.parallel=on")
+                    "engine.parallel=on", "--set", "grains.count=600", "--set",
+                    "mill.diameter=7.2")
         assert r.returncode == 0, r.stderr
         outs.append(out)
     assert_same_datasets(*outs)
@@ -102,3 +105,32 @@ def test_parallel_build_is_the_serial_build_slot_for_slot(sort):
     check(sims[1])
     for s in sims:
         s.close()
+
+
+def test_parallel_blow_up_names_what_the_serial_step_names():
+    """Many grains overlap past the guard in the same steps: the parallel step's threads meet
+    them in no fixed order, yet the error (step, grain, overlap) is the serial step's."""
+    from tmill.errors import SimulationError
+
+    k = 300  # equal pairs, head-on at 2000 cm/s: all pass the guard in the same step
+    radii = np.full((k, 2), 0.08)
+    cx = np.arange(k) % 20 * 1.0
+    cy = np.arange(k) // 20 * 1.0
+    gap = 0.004
+    left = np.c_[cx - radii[:, 0] - gap / 2, cy]
+    right = np.c_[cx + radii[:, 1] + gap / 2, cy]
+    grains = {"positions": np.r_[left, right].tolist(),
+              "radii": np.r_[radii[:, 0], radii[:, 1]].tolist(),
+              "velocities": [[1000.0, 0.0]] * k + [[-1000.0, 0.0]] * k}
+    messages = []
+    for parallel in ("off", "on"):
+        sc = load_scene({"grains": grains, "gravity": {"g": 0.0},
+                         "contact": {"mu": 0.0, "gamma_t": 0.0},
+                         "engine": {"parallel": parallel}})
+        sim = Simulation(sc)
+        with pytest.raises(SimulationError) as err:
+            sim.run(steps=200)
+        messages.append((str(err.value), err.value.step, err.value.grain, sim.step))
+        sim.close()
+    assert "overlap" in messages[0][0]
+    assert messages[1] == messages[0], messages

@@ -113,11 +113,14 @@ def test_sigkill_at_random_moments_then_resume_is_bitwise_identical(reference, t
 def test_sigkill_without_checkpoint_gives_one_line_error(tmp_path):
     out = tmp_path / "nockpt.h5"
     # Default checkpoint interval (30 s of wall clock): this short run never writes one.
-    p = tmill(SMALL, "--out", out, "--quiet", "--set", "run.measure_time=0.1")
+    # Long enough (~10⁵ steps after the first frame) that the kill always lands mid-run.
+    p = tmill(SMALL, "--out", out, "--quiet", "--set", "run.measure_time=1.0")
     wait_for(out, p)
-    time.sleep(0.5)
+    while p.poll() is None and committed_frames(out) < 1:
+        time.sleep(0.005)
     p.send_signal(signal.SIGKILL)
     p.communicate()
+    assert p.returncode == -signal.SIGKILL  # killed, not finished
     with RunFile(out) as rf:
         assert rf.truncated
     before = out.read_bytes()

@@ -7,6 +7,7 @@ import time. Positions are f64: with f32, velocities below ~0.02 cm/s vanish at 
 from __future__ import annotations
 
 import os
+import warnings
 
 from tmill.errors import TmillError
 
@@ -17,18 +18,24 @@ _state: dict[str, object] = {}
 def init(arch: str = "cpu", threads: int | None = None, debug: bool = False) -> None:
     """Initialise Taichi once per process (f64, offline cache on). Idempotent for equal arguments.
 
-    ``threads`` caps the CPU worker threads (``cpu_max_num_threads``); results of the serial
-    small-N path do not depend on it. Raises TmillError if called again with another arch.
+    ``threads`` caps the CPU worker threads (``cpu_max_num_threads``); results do not depend on
+    it (the serial step uses one thread, the parallel step sums in a fixed order). Raises
+    TmillError if called again with another arch; a second call with another thread count
+    keeps the first (Taichi sizes its thread pool once per process) and warns.
     """
     if arch not in ARCHES:
         raise TmillError(f"--arch: unknown arch {arch!r}; choose one of {', '.join(ARCHES)}")
     want = (arch, threads, debug)
     if _state.get("config") is not None:
-        # The thread count only sizes the CPU thread pool, which the serial small-N engine does
-        # not use: a second request for another count keeps the first. The arch must match.
-        if _state["config"][0] != arch:
-            raise TmillError(f"Taichi is already initialised for {_state['config'][0]}; start a "
+        # Only the speed of the parallel step depends on the thread count, so another count
+        # keeps the pool Taichi has; another arch cannot be had without a new process.
+        first = _state["config"]
+        if first[0] != arch:
+            raise TmillError(f"Taichi is already initialised for {first[0]}; start a "
                              f"new process to use --arch {arch}")
+        if threads is not None and threads != first[1]:
+            warnings.warn(f"Taichi already runs with threads={first[1]}; threads={threads} "
+                          "needs a new process (results do not depend on it)", stacklevel=3)
         return
     # Before Taichi's first import: no banner on stdout, and no Python print buffer (Taichi turns
     # it on when stdout is not a terminal and then syncs it after every kernel call).
@@ -37,7 +44,8 @@ def init(arch: str = "cpu", threads: int | None = None, debug: bool = False) -> 
     os.environ.setdefault("TI_LOG_LEVEL", "warn")
     import taichi as ti
 
-    _short_source_info(ti)
+    if not debug:  # in debug mode Taichi shows the snippets as assertion messages
+        _short_source_info(ti)
 
     if ti.lang.impl.get_runtime().prog is not None:
         # Initialised by someone else in this process (a notebook, another library): a second

@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import os
 import statistics
+import sys
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -131,8 +132,8 @@ def _peak_rss_mb() -> float:
         import resource
     except ImportError:  # not on Windows
         return float("nan")
-    kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # kB on Linux
-    return kb / 1e3
+    kib = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # KiB on Linux, bytes on macOS
+    return kib * (1.0 if sys.platform == "darwin" else 1024.0) / 1e6
 
 
 def format_table(results: list[BenchResult]) -> str:

@@ -8,7 +8,9 @@ since the previous force evaluation (contact.py; ``x_prev`` holds the positions 
 the corrector of a step and the predictor of the next run in one pass over the grains. ``advance``
 runs K such steps in one serial kernel call: at N ≲ 10⁴ on a CPU the ~20 µs launch cost of a kernel
 would otherwise dominate, and a serial loop makes the force summation order, hence the result,
-bitwise reproducible.
+bitwise reproducible. Large N and GPUs take the parallel step instead (parallel.py), built from
+the Taichi functions exported in ``Kernels.funcs``; its frames and start-up still use the serial
+``measure`` and ``run`` here.
 
 Frame quantities (pressure, contact list) come from ``measure``, which evaluates the same force
 routine at the current state without touching the integration state, so recording frames does
@@ -56,12 +58,21 @@ class Kernels:
             return ti.Vector([q[0, i][0], q[0, i][1]])
 
         @ti.func
-        def flag_overlap(step, i, overlap, rmin):
-            if overlap > guard * rmin and st.fault[None] == 0:
-                st.fault[None] = FAULT_OVERLAP
-                st.fault_step[None] = step
-                st.fault_grain[None] = i
-                st.fault_value[None] = overlap / rmin
+        def flag_overlap(step, i, overlap, rmin, par: ti.template()):
+            """Record an overlap beyond the guard (fraction ``guard`` of the smaller radius).
+            ``par``: called from the parallel step, whose threads meet faults in no fixed
+            order: keep grain i's first one (only grain i's thread writes it) and the lowest
+            faulting slot; parallel.py turns them into the record the serial step writes."""
+            if overlap > guard * rmin:
+                if ti.static(par):
+                    if st.grain_fault[i] == 0.0:
+                        st.grain_fault[i] = overlap / rmin
+                    ti.atomic_min(st.overlap_first[None], i)
+                elif st.fault[None] == 0:
+                    st.fault[None] = FAULT_OVERLAP
+                    st.fault_step[None] = step
+                    st.fault_grain[None] = i
+                    st.fault_value[None] = overlap / rmin
 
         @ti.func
         def record(i, j, fn, ft):
@@ -116,7 +127,8 @@ class Kernels:
             return nrm, t, rsum - dist, dv.dot(nrm), gt, mi * mj / (mi + mj), rj
 
         @ti.func
-        def wall_contact(i, step, xi, xi_prev, ri, vi, nrm, wall_v, code, rec: ti.template()):
+        def wall_contact(i, step, xi, xi_prev, ri, vi, nrm, wall_v, code, rec: ti.template(),
+                         par: ti.template()):
             """Grain i against a wall with inward normal ``nrm``, surface velocity ``wall_v``:
             overlap ``xi`` now and ``xi_prev`` at the previous force evaluation (cm)."""
             meff = mass[i]
@@ -130,7 +142,7 @@ class Kernels:
             touching = xi > 0.0
             if touching:
                 fn, ft, pn, pt = law(xi, vn, gt, meff)
-                flag_overlap(step, i, xi, ri)
+                flag_overlap(step, i, xi, ri, par)
                 if ti.static(rec):
                     st.pressure[i] += fn
                     record(i, code, fn, ft)
@@ -147,9 +159,12 @@ class Kernels:
             return ft, pn, pt
 
         @ti.func
-        def walls_of(i, step, omega, xi, xpi, vi, ri, rec: ti.template()):
-            """Grain i against the drum and the straight walls: forces added to st.force[i];
-            returns the drum torque on it (dyn cm) and the dissipation rates (erg/s)."""
+        def walls_of(i, step, omega, xi, xpi, vi, ri, rec: ti.template(), par: ti.template()):
+            """Grain i (position ``xi`` now and ``xpi`` at the last evaluation, cm; velocity
+            ``vi`` = (v_x, v_y, ω) per step; radius ``ri``, cm) against the drum and the straight
+            walls: forces added to st.force[i]; returns the drum torque on it (dyn cm) and the
+            dissipation rates (erg/s). ``rec``: a frame (pressures, contact list); ``par``: see
+            ``flag_overlap``."""
             torque = 0.0
             power_n = 0.0
             power_t = 0.0
@@ -174,7 +189,7 @@ class Kernels:
                     p = -drum_r * nrm  # contact point on the wall
                     wall_v = omega * ti.Vector([-p[1], p[0]])
                     ft, pn, pt = wall_contact(i, step, overlap, overlap_prev, ri, vi, nrm,
-                                              wall_v, DRUM, rec)
+                                              wall_v, DRUM, rec, par)
                     torque += -drum_r * ft
                     if ti.static(track):
                         power_n += pn
@@ -188,7 +203,7 @@ class Kernels:
                     overlap_prev = ri - (xpi - ti.Vector([px, py])).dot(nrm)
                 if overlap > 0.0 or overlap_prev > 0.0:
                     _ft, pn, pt = wall_contact(i, step, overlap, overlap_prev, ri, vi, nrm,
-                                               ti.Vector([0.0, 0.0]), WALL_BASE - w, rec)
+                                               ti.Vector([0.0, 0.0]), WALL_BASE - w, rec, par)
                     if ti.static(track):
                         power_n += pn
                         power_t += pt
@@ -233,7 +248,7 @@ class Kernels:
                         nrm, t, overlap, vn, gt, meff, rj = pair_kinematics(xi, vi, ri, mi, j, d,
                                                                             dist2)
                         fn, ft, pn, pt = law(overlap, vn, gt, meff)
-                        flag_overlap(step, i, overlap, ti.min(ri, rj))
+                        flag_overlap(step, i, overlap, ti.min(ri, rj), False)
                         if ti.static(rec):
                             pi += fn
                             st.pressure[j] += fn
@@ -252,8 +267,9 @@ class Kernels:
                             power_n += pn
                             power_t += pt
                     if ti.static(crossings and not rec):
-                        # Branch-free look-back: a filter on the distance would be mispredicted
-                        # for most contacts and cost more than the two loads it saves.
+                        # Unfiltered look-back at every listed pair: a filter on the distance
+                        # would be mispredicted for most contacts and cost more than the two
+                        # loads it saves.
                         dp = xpi - st.x_prev[j]
                         if (dp.dot(dp) < rsum * rsum) != touching:
                             st.cross_i[n_cross] = i
@@ -262,7 +278,7 @@ class Kernels:
                 st.force[i] = fi
                 if ti.static(rec):
                     st.pressure[i] = pi
-                torque_i, pn_i, pt_i = walls_of(i, step, omega, xi, xpi, vi, ri, rec)
+                torque_i, pn_i, pt_i = walls_of(i, step, omega, xi, xpi, vi, ri, rec, False)
                 torque += torque_i
                 if ti.static(track):
                     power_n += pn_i
@@ -390,7 +406,7 @@ class Kernels:
         # Building blocks for the parallel step (parallel.py).
         self.funcs = dict(
             pos=pos, velocity=velocity, predict=predict, correct=correct,
-            acceleration=acceleration, displacement2=displacement2, rebuild=rebuild,
+            acceleration=acceleration, displacement2=displacement2,
             cell_of=cell_of, **build_parts,
             pair_kinematics=pair_kinematics, crossing=crossing, crossing_fraction=crossing_fraction,
             clamp_kink=clamp_kink, flag_overlap=flag_overlap, law=law, walls_of=walls_of,

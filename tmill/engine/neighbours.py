@@ -3,9 +3,10 @@
 The list holds each pair (i, j) with |r_i − r_j| < R_i + R_j + skin at the time of the build
 (positions saved in ``x_ref``) exactly once, under one of its two grains (half stencil). It
 stays exact while no grain has moved more than skin/2 since then; the kernels check that after
-every prediction and rebuild when needed. Builds are serial and scan cells in a fixed order, so
-the list — and with it the order of force summation — is a deterministic function of ``x_ref``
-and the slot order.
+every prediction and rebuild when needed. This build is serial and scans cells in a fixed order,
+so the list — and with it the order of force summation — is a deterministic function of ``x_ref``
+and the slot order; the parallel step's build (parallel_build.py) produces the same list slot for
+slot.
 
 With ``spatial_sort`` each build also moves the grains into cell order (the counting sort's
 output, stable within a cell): a grain's partners then sit a few slots away in memory, not
@@ -92,7 +93,7 @@ def make_neighbours(spec: Spec, st: State):
                             if ti.static(write):
                                 if k < capacity:
                                     st.nb_list[k] = j
-                                else:
+                                elif st.fault[None] == 0:
                                     st.fault[None] = FAULT_CAPACITY
                                     st.fault_grain[None] = i
                             k += 1

@@ -27,7 +27,7 @@ import taichi as ti
 from tmill.engine.kernels import Kernels
 from tmill.engine.parallel_build import TransposedList, make_parallel_build
 from tmill.engine.spec import Spec
-from tmill.engine.state import FAULT_NAN, State
+from tmill.engine.state import FAULT_NAN, FAULT_OVERLAP, State, fields_nbytes
 
 #: Grains per block of task 3 (the unit of the torque and dissipation partial sums).
 BLOCK = 256
@@ -65,7 +65,9 @@ class ParallelKernels:
         fb.place(maxd2, active)
         tr = TransposedList(fb, spec)
         t_start, t_list = tr.start, tr.slots
-        build = make_parallel_build(spec, st, f, tr, fb)
+        build, scratch = make_parallel_build(spec, st, f, tr, fb)
+        self._fields = [pair_f, pair_p, part, maxd2, active, tr.start, tr.count, tr.slots,
+                        *scratch]
         self._tree = fb.finalize()
 
         @ti.kernel
@@ -104,7 +106,7 @@ class ParallelKernels:
                             fn = 0.0
                             if touching:
                                 fn, ft, pn, pt = law(overlap, vn, gt, meff)
-                                flag_overlap(step, i, overlap, ti.min(ri, rj))
+                                flag_overlap(step, i, overlap, ti.min(ri, rj), True)
                             if ti.static(crossings):
                                 overlap_prev = rsum - ti.sqrt(dp2)
                                 if crossed:
@@ -138,7 +140,7 @@ class ParallelKernels:
                             fi += ti.Vector([-p[0], -p[1], -ri * p[2]])
                         st.force[i] = fi
                         torque_i, pn_i, pt_i = walls_of(i, step, omega, pos(i), st.x_prev[i],
-                                                        velocity(i), ri, False)
+                                                        velocity(i), ri, False, True)
                         torque += torque_i
                         if ti.static(track):
                             power_n += pn_i
@@ -148,10 +150,8 @@ class ParallelKernels:
                         correct(i, acceleration(i))
                         x, v = q[0, i], q[1, i]
                         bad = ti.math.isnan(x[0] + x[1] + v[0] + v[1])
-                        if (bad or ti.math.isinf(x[0] + x[1])) and st.fault[None] == 0:
-                            st.fault[None] = FAULT_NAN
-                            st.fault_step[None] = step
-                            st.fault_grain[None] = i
+                        if bad or ti.math.isinf(x[0] + x[1]):
+                            ti.atomic_min(st.nan_first[None], i)
                         if then_predict == 1:
                             predict(i)
                             ti.atomic_max(maxd2[None], displacement2(i))
@@ -159,6 +159,18 @@ class ParallelKernels:
             ti.loop_config(serialize=True)
             for _ in range(1):
                 if active[None] == 1:
+                    # The serial step's fault record: overlaps (found while computing forces)
+                    # before NaNs (after the corrector), each at its lowest slot.
+                    g, k = st.overlap_first[None], st.nan_first[None]
+                    if g < n:
+                        st.fault[None] = FAULT_OVERLAP
+                        st.fault_step[None] = step
+                        st.fault_grain[None] = g
+                        st.fault_value[None] = st.grain_fault[g]
+                    elif k < n:
+                        st.fault[None] = FAULT_NAN
+                        st.fault_step[None] = step
+                        st.fault_grain[None] = k
                     torque, power_n, power_t = 0.0, 0.0, 0.0
                     for b in range(nblocks):
                         torque += part[b][0]
@@ -173,10 +185,14 @@ class ParallelKernels:
                     st.steps_done[None] += 1
 
         def advance(nsteps: int, omega: float, step0: int) -> int:
+            """``nsteps`` steps from ``step0`` at drum speed ``omega`` (rad/s), one launch per
+            step (two when the list is rebuilt); returns the steps done (fewer after a fault)."""
             st.steps_done[None] = 0
             predict_kernel()
             for s in range(nsteps):
                 if maxd2[None] > rebuild_d2:
+                    if st.fault[None] != 0:
+                        break  # a rebuild would re-sort the slots the fault record names
                     rebuild_kernel()
                 step_kernel(omega, step0 + s, 1 if s < nsteps - 1 else 0)
             return int(st.steps_done[None])
@@ -185,6 +201,10 @@ class ParallelKernels:
         self.measure = serial.measure
         self.rebuild = rebuild_kernel
         self.initialise = serial.initialise
+
+    def nbytes(self) -> int:
+        """Bytes of the fields the parallel step adds to the State's."""
+        return fields_nbytes(self._fields)
 
     def destroy(self) -> None:
         if self._tree is not None:

@@ -32,7 +32,8 @@ class TransposedList:
 
 def make_parallel_build(spec: Spec, st: State, funcs: dict, tr: TransposedList,
                         fb: ti.FieldsBuilder):
-    """Return the ``build()`` Taichi function (grid, permutation, list, transpose)."""
+    """Return the ``build()`` Taichi function (grid, permutation, list, transpose) and the
+    scratch fields it placed in ``fb``."""
     n, ncells, capacity = spec.n, spec.n_cells, spec.nb_capacity
     ncy = spec.ncy
     cell_of, partners, permute, pos = funcs["cell_of"], funcs["partners"], funcs["permute"], \
@@ -106,8 +107,13 @@ def make_parallel_build(spec: Spec, st: State, funcs: dict, tr: TransposedList,
         ti.loop_config(serialize=True)
         for _ in range(1):
             if st.nb_start[n] > capacity:
-                st.fault[None] = FAULT_CAPACITY
-                st.fault_grain[None] = 0
+                if st.fault[None] == 0:
+                    # The serial build's record: the first grain whose list does not fit.
+                    first = 0
+                    while st.nb_start[first + 1] <= capacity:
+                        first += 1
+                    st.fault[None] = FAULT_CAPACITY
+                    st.fault_grain[None] = first
                 st.nb_start[n] = capacity
             st.rebuilds[None] += 1
         for j in range(n):
@@ -123,4 +129,4 @@ def make_parallel_build(spec: Spec, st: State, funcs: dict, tr: TransposedList,
         for j in range(n):
             sort_range(tr.slots, tr.start[j], tr.start[j + 1])
 
-    return build
+    return build, (cell_id, nb_count, blocks)

@@ -261,8 +261,8 @@ class Simulation:
         return float(self._st.diss_n[None]), float(self._st.diss_t[None])
 
     def memory_bytes(self) -> int:
-        """Bytes held in this simulation's Taichi fields."""
-        return self._st.nbytes()
+        """Bytes held in this simulation's Taichi fields (the parallel step's included)."""
+        return self._st.nbytes() + (self._k.nbytes() if hasattr(self._k, "nbytes") else 0)
 
     @property
     def rebuilds(self) -> int:

@@ -69,6 +69,14 @@ class State:
         if spec.crossing_correction:  # pairs whose overlap changed sign in this step
             self.cross_i = place(ti.field(i32), spec.nb_capacity)
             self.cross_j = place(ti.field(i32), spec.nb_capacity)
+        if spec.parallel:
+            # Faults found by many threads at once are reduced to the serial step's choice
+            # (parallel.py): each grain's first overlap ratio, written only by its own thread,
+            # and the lowest faulting slot (integer atomic_min: independent of thread timing).
+            self.grain_fault = place(ti.field(f64), n)
+            self.overlap_first = ti.field(i32)
+            self.nan_first = ti.field(i32)
+            fb.place(self.overlap_first, self.nan_first)
         # Scalars: counters, accumulators and the fault record.
         self.n_contacts = ti.field(i32)
         self.steps_done = ti.field(i32)
@@ -98,6 +106,9 @@ class State:
         ):
             fb.place(s)
         self._tree = fb.finalize()
+        if spec.parallel:
+            self.overlap_first[None] = n  # n: no fault
+            self.nan_first[None] = n
 
     # Scalars carried across checkpoints; everything else is either derived or per-step scratch.
     ACCUMULATORS = ("torque_sum", "torque_steps", "work", "diss_n", "diss_t", "rebuilds")
@@ -122,16 +133,21 @@ class State:
 
     def nbytes(self) -> int:
         """Bytes of all fields (their dense payload; Taichi adds little besides)."""
-        size = {ti.f64: 8, ti.i64: 8, ti.f32: 4, ti.i32: 4}
-        total = 0
-        for v in vars(self).values():
-            if isinstance(v, ti.MatrixField):
-                total += int(np.prod(v.shape)) * v.n * v.m * size[v.dtype]
-            elif isinstance(v, ti.ScalarField):
-                total += int(np.prod(v.shape or (1,))) * size[v.dtype]
-        return total
+        return fields_nbytes(vars(self).values())
 
     def destroy(self) -> None:
         if self._tree is not None:
             self._tree.destroy()
             self._tree = None
+
+
+def fields_nbytes(objects) -> int:
+    """Bytes of the dense payload of the Taichi fields among ``objects`` (others ignored)."""
+    size = {ti.f64: 8, ti.i64: 8, ti.f32: 4, ti.i32: 4}
+    total = 0
+    for v in objects:
+        if isinstance(v, ti.MatrixField):
+            total += int(np.prod(v.shape)) * v.n * v.m * size[v.dtype]
+        elif isinstance(v, ti.ScalarField):
+            total += int(np.prod(v.shape or (1,))) * size[v.dtype]
+    return total
