@@ -59,8 +59,12 @@ RESOLVED = 0.6
 
 
 def make_crossing_correction(spec: Spec, law):
-    """Return ``(crossing, force_zero)``, the one-step corrections of the normal force where it
-    is not smooth in time.
+    """Return ``onset(xi, xi_prev, touching, crossed, vn, meff) -> (dF_N, dP_n)``, the one-step
+    correction of the normal force of a contact (dyn) and of its dashpot power (erg/s) where the
+    force is not smooth in time; ``xi`` and ``xi_prev`` are the overlaps now and at the previous
+    force evaluation (cm), ``touching`` = ``xi > 0`` and ``crossed`` = the overlap changed sign
+    in between (the caller knows both from its own distance tests, which must decide exactly
+    as it decided whether to apply the law). It combines the two corrections below.
 
     ``crossing(u, sign, vn, meff) -> (dF_N, dP_n)``: a contact that started (``sign`` = +1) or
     ended (−1) a fraction ``u`` ∈ [0, 1] of a step ago, where its overlap crossed zero, gets
@@ -72,7 +76,10 @@ def make_crossing_correction(spec: Spec, law):
     gets the first-order term too.
 
     ``force_zero(u, sign, vn, meff) -> dF_N``: with ``clamp_normal`` the normal force also has a
-    kink where Yξ − m_eff γ_N v_n crosses zero inside a contact; only the Ḟ₀ term remains.
+    kink where Yξ − m_eff γ_N v_n crosses zero inside a contact (overlapping at the previous
+    evaluation; it may have ended since, the force being extrapolated past ξ = 0); only the Ḟ₀
+    term remains. The previous force is taken at the current v_n, exact to first order since
+    the contact force, hence its acceleration, is ~0 there.
 
     The tangential force is left to plain sampling: its cap μ|F_N| passes through zero wherever
     F_N does (just before release, clamped or not), so near the end of a contact F_T is not the
@@ -82,7 +89,7 @@ def make_crossing_correction(spec: Spec, law):
     (ω₀² = Y/m_eff); coarser contacts (Verlet allows ω₀Δt up to 1.5) keep plain sampling, where
     the expansion would over-correct. Units: dyn, erg/s.
     """
-    stiffness, dt = spec.stiffness, spec.dt
+    stiffness, gamma_n, dt = spec.stiffness, spec.gamma_n, spec.dt
     clamp = spec.clamp_normal
     y_dt2 = stiffness * dt * dt
     resolved2 = RESOLVED * RESOLVED
@@ -110,4 +117,26 @@ def make_crossing_correction(spec: Spec, law):
         _w0, w1 = weights(u, sign, meff)
         return -stiffness * vn * w1
 
-    return crossing, force_zero
+    @ti.func
+    def fraction(now, before):
+        """Fraction of the last step since ``before`` → ``now`` crossed zero (linear)."""
+        u = 0.0
+        if now != before:
+            u = ti.min(ti.max(now / (now - before), 0.0), 1.0)
+        return u
+
+    @ti.func
+    def onset(xi, xi_prev, touching, crossed, vn, meff):
+        dfn, dpn = 0.0, 0.0
+        if crossed:
+            dfn, dpn = crossing(fraction(xi, xi_prev), 1.0 if touching else -1.0, vn, meff)
+        if ti.static(clamp):
+            if touching != crossed:  # overlapping at the previous evaluation
+                f_now = stiffness * xi - meff * gamma_n * vn
+                f_prev = stiffness * xi_prev - meff * gamma_n * vn
+                if (f_now > 0.0) != (f_prev > 0.0):
+                    dfn += force_zero(fraction(f_now, f_prev), 1.0 if f_now > 0.0 else -1.0,
+                                      vn, meff)
+        return dfn, dpn
+
+    return onset

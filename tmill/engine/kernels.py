@@ -37,10 +37,9 @@ class Kernels:
         n = spec.n
         dt = spec.dt
         law = make_pair_law(spec)
-        crossing, force_zero = make_crossing_correction(spec, law)
+        onset = make_crossing_correction(spec, law)
         crossings = spec.crossing_correction
         clamp_kinks = crossings and spec.clamp_normal
-        stiffness, gamma_n = spec.stiffness, spec.gamma_n
         predict, correct, velocity = make_integrator(spec, st)
         cell_of, rebuild, displacement2, build_parts = make_neighbours(spec, st)
         q, radius, mass = st.q, st.radius, st.mass
@@ -84,28 +83,6 @@ class Kernels:
             st.n_contacts[None] = k + 1
 
         @ti.func
-        def crossing_fraction(xi, xi_prev):
-            """Fraction of the last step since the overlap crossed zero (linear in between)."""
-            u = 0.0
-            if xi != xi_prev:
-                u = ti.min(ti.max(xi / (xi - xi_prev), 0.0), 1.0)
-            return u
-
-        @ti.func
-        def clamp_kink(xi, xi_prev, vn, meff):
-            """Correction where a clamped force reached (or left) zero since the previous
-            evaluation, at which the contact overlapped (now it may have ended too: the force
-            is extrapolated past ξ = 0). The previous force is taken at the current v_n, exact
-            to first order since the contact force, hence its acceleration, is ~0 there."""
-            dfn = 0.0
-            f_now = stiffness * xi - meff * gamma_n * vn
-            f_prev = stiffness * xi_prev - meff * gamma_n * vn
-            if (f_now > 0.0) != (f_prev > 0.0):
-                sign = 1.0 if f_now > 0.0 else -1.0
-                dfn = force_zero(crossing_fraction(f_now, f_prev), sign, vn, meff)
-            return dfn
-
-        @ti.func
         def pair_kinematics(xi, vi, ri, mi, j, d, dist2):
             """Normal n (from j to i), tangent t, overlap, v_n, g_t, m_eff and R_j of a pair
             with centre offset ``d`` (|d|² = ``dist2``), grain i's values passed in."""
@@ -147,13 +124,8 @@ class Kernels:
                     st.pressure[i] += fn
                     record(i, code, fn, ft)
             if ti.static(crossings and not rec):
-                if touching != (xi_prev > 0.0):
-                    sign = 1.0 if touching else -1.0
-                    dfn, dpn = crossing(crossing_fraction(xi, xi_prev), sign, vn, meff)
-                    fn, pn = fn + dfn, pn + dpn
-                if ti.static(clamp_kinks):
-                    if xi_prev > 0.0:
-                        fn += clamp_kink(xi, xi_prev, vn, meff)
+                dfn, dpn = onset(xi, xi_prev, touching, touching != (xi_prev > 0.0), vn, meff)
+                fn, pn = fn + dfn, pn + dpn
             f = fn * nrm + ft * t
             st.force[i] += ti.Vector([f[0], f[1], -ri * ft])
             return ft, pn, pt
@@ -259,7 +231,9 @@ class Kernels:
                             dp = xpi - st.x_prev[j]
                             dp2 = dp.dot(dp)
                             if dp2 < rsum * rsum:  # touching before too (else: an onset)
-                                fn += clamp_kink(overlap, rsum - ti.sqrt(dp2), vn, meff)
+                                dfn, _dpn = onset(overlap, rsum - ti.sqrt(dp2), True, False, vn,
+                                                  meff)
+                                fn += dfn
                         f = fn * nrm + ft * t
                         fi += ti.Vector([f[0], f[1], -ri * ft])
                         st.force[j] += ti.Vector([-f[0], -f[1], -rj * ft])
@@ -296,11 +270,7 @@ class Kernels:
                                                                            j, d, dist2)
                     dp = st.x_prev[i] - st.x_prev[j]
                     overlap_prev = rsum - ti.sqrt(dp.dot(dp))
-                    sign = 1.0 if dist2 < rsum * rsum else -1.0
-                    fn, pn = crossing(crossing_fraction(overlap, overlap_prev), sign, vn, meff)
-                    if ti.static(clamp_kinks):
-                        if sign < 0.0:  # the clamped force may have reached zero in this step
-                            fn += clamp_kink(overlap, overlap_prev, vn, meff)
+                    fn, pn = onset(overlap, overlap_prev, dist2 < rsum * rsum, True, vn, meff)
                     f = fn * nrm  # normal only: no torque
                     st.force[i] += ti.Vector([f[0], f[1], 0.0])
                     st.force[j] += ti.Vector([-f[0], -f[1], 0.0])
@@ -408,6 +378,6 @@ class Kernels:
             pos=pos, velocity=velocity, predict=predict, correct=correct,
             acceleration=acceleration, displacement2=displacement2,
             cell_of=cell_of, **build_parts,
-            pair_kinematics=pair_kinematics, crossing=crossing, crossing_fraction=crossing_fraction,
-            clamp_kink=clamp_kink, flag_overlap=flag_overlap, law=law, walls_of=walls_of,
+            pair_kinematics=pair_kinematics, onset=onset, flag_overlap=flag_overlap, law=law,
+            walls_of=walls_of,
         )

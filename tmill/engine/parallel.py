@@ -42,13 +42,10 @@ class ParallelKernels:
         pos, velocity, predict, correct = f["pos"], f["velocity"], f["predict"], f["correct"]
         acceleration, displacement2 = f["acceleration"], f["displacement2"]
         pair_kinematics, law, flag_overlap = f["pair_kinematics"], f["law"], f["flag_overlap"]
-        crossing, crossing_fraction, clamp_kink = (f["crossing"], f["crossing_fraction"],
-                                                   f["clamp_kink"])
-        walls_of = f["walls_of"]
+        onset, walls_of = f["onset"], f["walls_of"]
         n, dt = spec.n, spec.dt
         q, radius, mass = st.q, st.radius, st.mass
         crossings = spec.crossing_correction
-        clamp_kinks = crossings and spec.clamp_normal
         track = spec.track_dissipation
         rebuild_d2 = (0.45 * spec.skin) ** 2
         nblocks = (n + BLOCK - 1) // BLOCK
@@ -108,15 +105,9 @@ class ParallelKernels:
                                 fn, ft, pn, pt = law(overlap, vn, gt, meff)
                                 flag_overlap(step, i, overlap, ti.min(ri, rj), True)
                             if ti.static(crossings):
-                                overlap_prev = rsum - ti.sqrt(dp2)
-                                if crossed:
-                                    sign = 1.0 if touching else -1.0
-                                    dfn, dpn = crossing(crossing_fraction(overlap, overlap_prev),
-                                                        sign, vn, meff)
-                                    fn, pn = fn + dfn, pn + dpn
-                                if ti.static(clamp_kinks):
-                                    if touching != crossed:  # overlapped at the last evaluation
-                                        fn += clamp_kink(overlap, overlap_prev, vn, meff)
+                                dfn, dpn = onset(overlap, rsum - ti.sqrt(dp2), touching, crossed,
+                                                 vn, meff)
+                                fn, pn = fn + dfn, pn + dpn
                             fv = fn * nrm + ft * t
                             fx, fy = fv[0], fv[1]
                         pair_f[s] = ti.Vector([fx, fy, ft])
