@@ -209,7 +209,10 @@ def test_cli_exports_a_run_frame(run_cli, tmp_path):
 # With LAMMPS
 # ------------------------------------------------------------------------------------------------
 
-HEAD_ON_TOL = 2e-3  # measured: tmill 0.95701, LAMMPS 0.95674, exact 0.95693 at 22 steps/contact
+# Measured at 22 steps per contact, touch phase 0.37: exact 0.956929, tmill 0.956924 (crossing
+# correction: the acceptance bound 1e-4 holds), LAMMPS 0.95674 (plain sampling: its error is
+# first order in dt and depends on the phase, 1.9e-4 here; 5e-4 leaves room for other builds).
+TMILL_TOL, LAMMPS_TOL = 1e-4, 5e-4
 
 
 @needs_lammps
@@ -240,8 +243,8 @@ def test_lammps_head_on_restitution_matches_tmill(tmp_path):
     f = lx.read_dump(tmp_path / "traj.dump")[-1][1]
     e_lammps = (f["vx"][1] - f["vx"][0]) / v0
     exact = HeadOn(8e6, 800.0, sc.mass[0] / 2, v0).restitution()
-    assert abs(e_lammps - e_tmill) < HEAD_ON_TOL, (e_tmill, e_lammps)
-    assert abs(e_lammps - exact) < HEAD_ON_TOL and abs(e_tmill - exact) < HEAD_ON_TOL
+    assert abs(e_tmill - exact) < TMILL_TOL * exact, (e_tmill, exact)
+    assert abs(e_lammps - exact) < LAMMPS_TOL * exact, (e_lammps, exact)
     m = lx.read_dump(tmp_path / "masses.dump")[0][1]
     np.testing.assert_allclose(m["mass"], sc.mass, rtol=1e-14)  # density/disc: m = ρπR²
     np.testing.assert_array_equal(m["radius"], sc.radius)
