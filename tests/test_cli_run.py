@@ -72,3 +72,16 @@ def test_resume_of_a_complete_run_is_refused(run_cli, tmp_path):
     assert run_cli("run", SMALL, "--out", out, "--set", "run.measure_time=0.005",
                    "--quiet").returncode == 0
     assert_one_line_error(run_cli("run", "--resume", out), "already complete")
+
+
+def test_startup_is_measured_in_fresh_processes(tmp_path):
+    """The start-up benchmark's stages come from new processes (cold: an empty Taichi cache;
+    warm: the cache the cold run filled); no time is asserted, only what is reported."""
+    from tmill.bench.startup import format_startup, measure_startup
+
+    res = measure_startup(SCENES / "tests" / "two-discs.toml", repeats=1)
+    assert [r.kind for r in res] == ["warm", "cold"]
+    for r in res:
+        stages = r.import_s + r.simulation_s + r.first_frame_s
+        assert 0 < stages < r.total_s  # the process also starts and exits the interpreter
+    assert "warm" in format_startup(res) and "cold" in format_startup(res)

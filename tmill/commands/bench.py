@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import platform
 import sys
 from pathlib import Path
@@ -20,6 +21,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--arch", default="cpu", choices=ARCHES)
     p.add_argument("--threads", type=int, default=None)
     p.add_argument("--no-cache", action="store_true", help="prepare every state afresh")
+    p.add_argument("--startup", action="store_true",
+                   help="also time the start-up (fresh processes, warm and cold Taichi cache)")
     p.add_argument("--json", metavar="FILE", help="also write the results as JSON")
     p.set_defaults(func=main)
 
@@ -45,6 +48,16 @@ def main(args: argparse.Namespace) -> int:
     print(f"tmill bench — paper drum, Ω = 10 rad/s, dt = 5 µs, arch {args.arch}, "
           f"{platform.processor() or platform.machine()}")
     print(format_table(results))
+    startup = []
+    if args.startup:
+        from tmill.bench.startup import format_startup, measure_startup, startup_json
+
+        print("start-up: fresh processes, default scene ...", file=sys.stderr)
+        startup = measure_startup()
+        print(format_startup(startup))
     if args.json:
-        Path(args.json).write_text(to_json(results))
+        doc = json.loads(to_json(results))
+        if startup:
+            doc = {"steady": doc, "startup": startup_json(startup)}
+        Path(args.json).write_text(json.dumps(doc, indent=2))
     return 0

@@ -84,8 +84,9 @@ class Kernels:
 
         @ti.func
         def pair_kinematics(xi, vi, ri, mi, j, d, dist2):
-            """Normal n (from j to i), tangent t, overlap, v_n, g_t, m_eff and R_j of a pair
-            with centre offset ``d`` (|d|² = ``dist2``), grain i's values passed in."""
+            """Normal n (unit, from j to i), tangent t, overlap (cm), v_n and g_t (cm/s),
+            m_eff (g) and R_j (cm) of a pair with centre offset ``d`` = x_i − x_j (cm, |d|² =
+            ``dist2``); grain i's position, velocity (v_x, v_y, ω), radius and mass passed in."""
             rj = radius[j]
             rsum = ri + rj
             dist = ti.sqrt(dist2)
@@ -323,9 +324,11 @@ class Kernels:
 
         @ti.kernel
         def run(mode: ti.i32, nsteps: ti.i32, omega: ti.f64, step0: ti.i64) -> ti.i32:
-            """mode 0: ``nsteps`` steps; 1: start the scheme with the true initial accelerations
-            in q₂ (higher orders zero); 2: build the list. One kernel for the three, so the
-            force routine is compiled (and loaded from Taichi's cache) once."""
+            """mode 0: ``nsteps`` steps numbered from ``step0`` at drum speed ``omega`` (rad/s);
+            1: start the scheme with the true initial accelerations in q₂ (higher orders zero);
+            2: build the list. Returns the steps done (fewer than ``nsteps`` after a fault).
+            One kernel for the three, so the force routine is compiled (and loaded from
+            Taichi's cache) once."""
             ti.loop_config(serialize=True)
             for _ in range(1):
                 st.steps_done[None] = 0

@@ -122,8 +122,9 @@ class State:
 
     def load_grains(self, radius: np.ndarray, mass: np.ndarray, inertia: np.ndarray,
                     ident: np.ndarray | None = None) -> None:
-        """Per-grain constants in the scene's order, placed so that slot k holds grain
-        ``ident[k]`` (default: slot k holds grain k)."""
+        """Per-grain constants in the scene's order (arrays of shape (N,): radius cm, mass g,
+        moment of inertia g cm²), placed so that slot k holds grain ``ident[k]`` (default:
+        slot k holds grain k)."""
         ident = np.arange(len(radius), dtype=np.int32) if ident is None else ident
         self.radius.from_numpy(radius[ident].astype(np.float64))
         self.mass.from_numpy(mass[ident].astype(np.float64))
