@@ -12,8 +12,9 @@ then one kernel launch, three tasks in a fixed order:
    and dissipation in grain order;
 3. (serial) the block sums are added in block order to the run's accumulators.
 
-So the result is bitwise the same for any number of threads (the only float atomic is the maximum
-of the displacements, which is exact; the build's integer atomics are sorted away). It is not
+So the result is bitwise the same for any number of threads (no float atomics: the largest
+displacement is a per-block maximum too; the build's integer atomics are sorted away, and the
+fault record takes the lowest faulting slot). It is not
 bitwise the serial path's (the force sums run in another order), and costs more work per step
 (every pair force is stored and read back, and a launch per step): it wins only where the threads
 outweigh that (docs/model.md has the figures).
@@ -53,7 +54,10 @@ class ParallelKernels:
         fb = ti.FieldsBuilder()
         pair_f = ti.Vector.field(3, ti.f64)  # (F_x, F_y, F_T) on the slot's owner, dyn
         pair_p = ti.Vector.field(2, ti.f64) if track else None  # dissipation of the pair, erg/s
-        part = ti.Vector.field(3, ti.f64)  # per block: drum torque, P_n, P_t
+        # Per block: drum torque, P_n, P_t and the largest squared displacement since the
+        # list build (a per-block maximum, not a float atomic on one address: the two cores
+        # would pass that cache line back and forth for every grain).
+        part = ti.Vector.field(4, ti.f64)
         maxd2, active = ti.field(ti.f64), ti.field(ti.i32)
         fb.dense(ti.i, spec.nb_capacity).place(pair_f)
         if track:
@@ -71,12 +75,24 @@ class ParallelKernels:
         def rebuild_kernel():
             build()
 
+        @ti.func
+        def reduce_maxd2():
+            ti.loop_config(serialize=True)
+            for _ in range(1):
+                m = 0.0
+                for b in range(nblocks):
+                    m = ti.max(m, part[b][3])
+                maxd2[None] = m
+
         @ti.kernel
         def predict_kernel():
-            maxd2[None] = 0.0
-            for i in range(n):
-                predict(i)
-                ti.atomic_max(maxd2[None], displacement2(i))
+            for b in range(nblocks):
+                m = 0.0
+                for i in range(b * BLOCK, ti.min((b + 1) * BLOCK, n)):
+                    predict(i)
+                    m = ti.max(m, displacement2(i))
+                part[b][3] = m
+            reduce_maxd2()
 
         @ti.kernel
         def step_kernel(omega: ti.f64, step: ti.i64, then_predict: ti.i32):
@@ -113,10 +129,9 @@ class ParallelKernels:
                         pair_f[s] = ti.Vector([fx, fy, ft])
                         if ti.static(track):
                             pair_p[s] = ti.Vector([pn, pt])
-            maxd2[None] = 0.0
             for b in range(nblocks):
                 if active[None] == 1:
-                    torque, power_n, power_t = 0.0, 0.0, 0.0
+                    torque, power_n, power_t, dmax = 0.0, 0.0, 0.0, 0.0
                     for i in range(b * BLOCK, ti.min((b + 1) * BLOCK, n)):
                         ri = radius[i]
                         fi = ti.Vector([0.0, 0.0, 0.0])
@@ -145,8 +160,8 @@ class ParallelKernels:
                             ti.atomic_min(st.nan_first[None], i)
                         if then_predict == 1:
                             predict(i)
-                            ti.atomic_max(maxd2[None], displacement2(i))
-                    part[b] = ti.Vector([torque, power_n, power_t])
+                            dmax = ti.max(dmax, displacement2(i))
+                    part[b] = ti.Vector([torque, power_n, power_t, dmax])
             ti.loop_config(serialize=True)
             for _ in range(1):
                 if active[None] == 1:
@@ -162,11 +177,13 @@ class ParallelKernels:
                         st.fault[None] = FAULT_NAN
                         st.fault_step[None] = step
                         st.fault_grain[None] = k
-                    torque, power_n, power_t = 0.0, 0.0, 0.0
+                    torque, power_n, power_t, dmax = 0.0, 0.0, 0.0, 0.0
                     for b in range(nblocks):
                         torque += part[b][0]
                         power_n += part[b][1]
                         power_t += part[b][2]
+                        dmax = ti.max(dmax, part[b][3])
+                    maxd2[None] = dmax
                     st.torque_sum[None] += torque
                     st.torque_steps[None] += 1
                     st.work[None] += torque * omega * dt
