@@ -868,8 +868,9 @@ def write_plots(out: Path, res: dict[str, Any]) -> list[str]:
                         f"head-on {lab}, {ck}: worst |relative error|", "|error|",
                         annotate=(col == 0 and row == 0))
                 if q == "en_max":
-                    # The force jumps at touch (and, unclamped, at release): the error of e_n is
-                    # first order, bounded by about γ_N dt; draw that line for reference.
+                    # The force jumps at touch (and, unclamped, at release): sampled plainly, the
+                    # error of e_n would be first order, bounded by about γ_N dt; draw that line
+                    # for reference (the crossing correction removes most of it).
                     xs = [c["s_per_sim_s"] for dt in dts if (c := _cost(res, DEFAULT.key, dt))]
                     gs = [800.0 * dt for dt in dts if _cost(res, DEFAULT.key, dt)]
                     if xs:
@@ -1087,15 +1088,15 @@ def write_report(out: Path, res: dict[str, Any]) -> Path:
                      default=0.0)
         add(f"\nThe law is linear, so the speed cannot matter: e_n at 1, 10 and 100 cm/s agree to "
             f"{spread:.1e} (round-off) at every dt.\n")
-    add("What limits e_n is not the order of the scheme: the normal force jumps at first touch "
-        "(F = m_eff γ_N v₀) and, unclamped, at release (F = −m_eff γ_N v), somewhere inside a "
-        "step. Every scheme here evaluates forces at whole steps, so each jump costs an impulse "
-        "error of up to ~γ_N·dt·(phase) — first order in dt, with a sign that depends on where "
-        "the touch and release fall within their steps (the dotted line γ_N dt in the plot). "
-        "That is why the e_n error is not monotone in dt and why all three schemes are equally "
-        "good at e_n at equal dt; t_c (a smooth functional) converges at Gear's high order, "
-        "while Verlet's t_c is first order (it evaluates the dashpot at the half-step "
-        "velocity).\n")
+    add("The normal force jumps at first touch (F = m_eff γ_N v₀) and, unclamped, at release "
+        "(F = −m_eff γ_N v), somewhere inside a step. Sampled at whole steps, each jump would "
+        "cost an impulse error of up to ~γ_N·dt·(phase), first order in dt (the dotted line "
+        "γ_N dt in the plot). The crossing correction (docs/model.md) adds the missed part of "
+        "the impulse at the first step after the crossing, so Gear's e_n error falls at second "
+        "order and more; with the clamped force at the coarsest dt the one-step expansion of "
+        "the force's kink is no longer accurate. Verlet's e_n and t_c stay first order: it "
+        "evaluates the dashpot at the half-step velocity. t_c (a smooth functional) converges "
+        "at Gear's high order.\n")
 
     if res["reference"]:
         add("## Oblique collisions (notes §3)\n")
@@ -1141,8 +1142,10 @@ def write_report(out: Path, res: dict[str, Any]) -> Path:
                 "g_t/g_n = 0.01). For two discs the normal turns during contact; at g_n = 1 cm/s "
                 "and g_t/g_n = 50 this already moves ε_t by ~10⁻², which is why the limits are "
                 "checked at 0.01 cm/s (notes §3).\n")
-        add("The ε_t error is first order for the same reason as e_n's: friction acts for a "
-            "whole number of steps, and in the sticking regime each step more or less changes "
+        add("The ε_t error stays first order: the crossing correction is applied to the normal "
+            "force only (correcting the capped friction the same way doubled its worst error, "
+            "docs/model.md), so friction acts for a whole number of steps, and in the sticking "
+            "regime each step more or less changes "
             "ε_t by a factor exp(±3γ_T dt) (±4.5 % at 5 µs); which way it rounds depends on the "
             "touch phase and on t_c/dt, so the error is not monotone in dt and averages out "
             "over many contacts.\n")
@@ -1172,10 +1175,10 @@ def write_report(out: Path, res: dict[str, Any]) -> Path:
             "up to ω₀Δt = 0.31 and loses energy instead. With the paper's dashpot (damping ratio "
             "β/ω₀ ≥ 0.014) both are stable up to ω₀Δt ≈ 0.7, far beyond the scene's bound of "
             "0.30. Verlet is symplectic: no drift, a bounded oscillation instead. In the gas "
-            "these systematic effects are small next to the random one: the force's slope "
-            "jumps at touch (F = Yξ), so each undamped collision adds a first-order energy "
-            "error of either sign and the energy random-walks (the drift changes sign from one "
-            "dt to the next); only at 7–10 µs does Gear c₀ = 3/20 gain systematically. The "
+            "the force's slope jumps at touch (F = Yξ); without the crossing correction each "
+            "undamped collision added a first-order energy error of either sign and the energy "
+            "random-walked. With it (its Ḟ₀ term) the drift converges quickly as dt falls, and "
+            "what is left at the coarsest steps is a systematic loss of every scheme. The "
             "incline errors are round-off: a disc under constant forces is integrated exactly "
             "by all three schemes.\n")
 
@@ -1240,8 +1243,22 @@ def write_report(out: Path, res: dict[str, Any]) -> Path:
                 "tests/test_hard_cases.py::test_stiff_friction_limits_gear_but_not_verlet), and "
                 "at 10 µs the flow itself changes (the centre-of-mass angle moves by 6–7 σ). "
                 "With γ_T = 3000 /s one contact reaches the limit at dt = 18 µs, a grain with "
-                "three sticking contacts at ~6 µs; 7 µs is the onset, 5 µs is clear of it "
-                "(residual 10⁻⁵, converging at high order below).\n")
+                "three sticking contacts at ~6 µs; 7 µs is the onset, 5 µs is clear of it.\n")
+        gear_ok = sorted(((r["dt"], r["ledger"]["relative_residual"]) for r in res["drum"]["runs"]
+                          if r["scheme"] != "verlet" and r not in bad
+                          and r["scheme"] == DEFAULT.key and r.get("seed", 0) == 0),
+                         reverse=True)
+        if gear_ok:
+            add("**Gear's ledger residual below the friction limit is second order in dt** ("
+                + ", ".join(f"{_e(v, '+.1e')} at {d:.3g} s" for d, v in gear_ok) + "), and it "
+                "comes from the crossing correction: the correction books its dashpot power "
+                "to first order (the impulse-weighted P₀ term), but the work of its elastic "
+                "term (Ḟ₀ = −Y v_n over the fraction of the step) is not in any ledger term — "
+                "an energy ~Y v_n² dt² per contact start and end, of opposite signs that cancel "
+                "only up to the restitution. Without the correction "
+                "(`integrator.crossing_correction = false`) the same drum closes to ~5·10⁻⁷ "
+                "per revolution, but then the discrete dissipation it books is itself off: e_n "
+                "errors are 100× larger.\n")
         if verlet:
             add("**Verlet's ledger residual is first order in dt** ("
                 + ", ".join(f"{_e(v, '+.1e')} at {d:.3g} s" for d, v in verlet) + "): it "
