@@ -38,27 +38,30 @@ def make_integrator(spec: Spec, st: State):
             q[3, i] = q3 + 4.0 * q4 + 10.0 * q5
             q[4, i] = q4 + 5.0 * q5
 
+        # Plain stores, never ``+=`` on a field: in a parallel loop Taichi compiles ``+=`` to an
+        # atomic (a compare-and-swap loop for f64) unless the index is the loop's own, which
+        # made the parallel step's corrector 3× slower than the whole serial step.
         @ti.func
         def correct(i, a):
             delta = half_dt2 * a - q[2, i]
-            q[0, i] += c0 * delta
-            q[1, i] += c1 * delta
-            q[2, i] += c2 * delta
-            q[3, i] += c3 * delta
-            q[4, i] += c4 * delta
-            q[5, i] += c5 * delta
+            q[0, i] = q[0, i] + c0 * delta
+            q[1, i] = q[1, i] + c1 * delta
+            q[2, i] = q[2, i] + c2 * delta
+            q[3, i] = q[3, i] + c3 * delta
+            q[4, i] = q[4, i] + c4 * delta
+            q[5, i] = q[5, i] + c5 * delta
 
     else:
 
         @ti.func
         def predict(i):
-            q[1, i] += q[2, i]  # half kick with the old acceleration
-            q[0, i] += q[1, i]  # drift
+            q[1, i] = q[1, i] + q[2, i]  # half kick with the old acceleration
+            q[0, i] = q[0, i] + q[1, i]  # drift
 
         @ti.func
         def correct(i, a):
             q[2, i] = half_dt2 * a
-            q[1, i] += q[2, i]  # second half kick
+            q[1, i] = q[1, i] + q[2, i]  # second half kick
 
     @ti.func
     def velocity(i):

@@ -128,7 +128,9 @@ class Kernels:
                 dfn, dpn = onset(xi, xi_prev, touching, touching != (xi_prev > 0.0), vn, meff)
                 fn, pn = fn + dfn, pn + dpn
             f = fn * nrm + ft * t
-            st.force[i] += ti.Vector([f[0], f[1], -ri * ft])
+            # A plain store (not +=, an atomic in the parallel step): only grain i's thread
+            # writes st.force[i] here.
+            st.force[i] = st.force[i] + ti.Vector([f[0], f[1], -ri * ft])
             return ft, pn, pt
 
         @ti.func

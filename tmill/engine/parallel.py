@@ -30,8 +30,11 @@ from tmill.engine.parallel_build import TransposedList, make_parallel_build
 from tmill.engine.spec import Spec
 from tmill.engine.state import FAULT_NAN, FAULT_OVERLAP, State, fields_nbytes
 
-#: Grains per block of task 3 (the unit of the torque and dissipation partial sums).
-BLOCK = 256
+#: Grains per block of task 2 (the unit of the torque and dissipation partial sums). Small enough
+#: that a CPU's threads each get many blocks (Taichi hands out a parallel loop's iterations in
+#: chunks: at 256, 12 800 grains made 50 blocks and ran on one thread), large enough that the
+#: serial sum over blocks stays negligible.
+BLOCK = 64
 
 
 class ParallelKernels:
