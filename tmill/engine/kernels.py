@@ -42,6 +42,7 @@ class Kernels:
         clamp_kinks = crossings and spec.clamp_normal
         predict, correct, velocity = make_integrator(spec, st)
         cell_of, rebuild, displacement2, build_parts = make_neighbours(spec, st)
+        touched = build_parts["touched"]
         q, radius, mass = st.q, st.radius, st.mass
         guard = spec.guard_overlap
         rebuild_d2 = (0.45 * spec.skin) ** 2
@@ -244,11 +245,9 @@ class Kernels:
                             power_n += pn
                             power_t += pt
                     if ti.static(crossings and not rec):
-                        # Unfiltered look-back at every listed pair: a filter on the distance
-                        # would be mispredicted for most contacts and cost more than the two
-                        # loads it saves.
-                        dp = xpi - st.x_prev[j]
-                        if (dp.dot(dp) < rsum * rsum) != touching:
+                        now = ti.cast(1 if touching else 0, ti.i8)
+                        if st.nb_touch[s] != now:
+                            st.nb_touch[s] = now
                             st.cross_i[n_cross] = i
                             st.cross_j[n_cross] = j
                             n_cross += 1
@@ -340,6 +339,10 @@ class Kernels:
                 elif mode == 1:
                     for i in range(n):
                         st.x_prev[i] = pos(i)
+                    if ti.static(crossings):  # the list's flags follow x_prev
+                        for i in range(n):
+                            for s in range(st.nb_start[i], st.nb_start[i + 1]):
+                                st.nb_touch[s] = touched(i, st.nb_list[s])
                 else:
                     maxd2 = 2.0 * rebuild_d2 + 1.0
                 for s in range(nsteps if mode == 0 else 1):

@@ -38,6 +38,7 @@ def make_neighbours(spec: Spec, st: State):
     q, radius = st.q, st.radius
     order = st.order
     sort = spec.spatial_sort
+    crossings = spec.crossing_correction
 
     @ti.func
     def permute_into_cell_order():
@@ -71,6 +72,14 @@ def make_neighbours(spec: Spec, st: State):
         return cx, cy
 
     @ti.func
+    def touched(i, j):
+        """1 if grains i and j overlapped at the previous force evaluation (``x_prev``), else 0;
+        the same expression as the force loop's, so the same decision to the bit."""
+        dp = st.x_prev[i] - st.x_prev[j]
+        rsum = radius[i] + radius[j]
+        return ti.cast(1 if dp.dot(dp) < rsum * rsum else 0, ti.i8)
+
+    @ti.func
     def partners(i, k0, write: ti.template()):
         """Count grain i's list partners (at ``x_ref``) and, with ``write``, store them from
         list slot ``k0`` on. Half stencil: own cell (partners j > i) and four forward cells (all
@@ -93,6 +102,8 @@ def make_neighbours(spec: Spec, st: State):
                             if ti.static(write):
                                 if k < capacity:
                                     st.nb_list[k] = j
+                                    if ti.static(crossings):
+                                        st.nb_touch[k] = touched(i, j)
                                 elif st.fault[None] == 0:
                                     st.fault[None] = FAULT_CAPACITY
                                     st.fault_grain[None] = i
@@ -133,5 +144,5 @@ def make_neighbours(spec: Spec, st: State):
         d = ti.Vector([q[0, i][0], q[0, i][1]]) - st.x_ref[i]
         return d.dot(d)
 
-    return cell_of, rebuild, displacement2, {"partners": partners,
+    return cell_of, rebuild, displacement2, {"partners": partners, "touched": touched,
                                              "permute": permute_into_cell_order}

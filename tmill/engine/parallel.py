@@ -49,7 +49,7 @@ class ParallelKernels:
         onset, walls_of = f["onset"], f["walls_of"]
         n, dt = spec.n, spec.dt
         q, radius, mass = st.q, st.radius, st.mass
-        crossings = spec.crossing_correction
+        crossings, clamp = spec.crossing_correction, spec.clamp_normal
         track = spec.track_dissipation
         rebuild_d2 = (0.45 * spec.skin) ** 2
         nblocks = (n + BLOCK - 1) // BLOCK
@@ -110,11 +110,11 @@ class ParallelKernels:
                         dist2 = d.dot(d)
                         touching = dist2 < rsum * rsum
                         crossed = False
-                        dp2 = 0.0
                         if ti.static(crossings):
-                            dp = xpi - st.x_prev[j]
-                            dp2 = dp.dot(dp)
-                            crossed = (dp2 < rsum * rsum) != touching
+                            now = ti.cast(1 if touching else 0, ti.i8)
+                            crossed = st.nb_touch[s] != now
+                            if crossed:  # slot s is grain i's: no other thread writes it
+                                st.nb_touch[s] = now
                         fx, fy, ft, pn, pt = 0.0, 0.0, 0.0, 0.0, 0.0
                         if touching or crossed:
                             nrm, t, overlap, vn, gt, meff, rj = pair_kinematics(xi, vi, ri, mi,
@@ -124,9 +124,11 @@ class ParallelKernels:
                                 fn, ft, pn, pt = law(overlap, vn, gt, meff)
                                 flag_overlap(step, i, overlap, ti.min(ri, rj), True)
                             if ti.static(crossings):
-                                dfn, dpn = onset(overlap, rsum - ti.sqrt(dp2), touching, crossed,
-                                                 vn, meff)
-                                fn, pn = fn + dfn, pn + dpn
+                                if crossed or ti.static(clamp):  # else onset() is zero
+                                    dp = xpi - st.x_prev[j]
+                                    dfn, dpn = onset(overlap, rsum - ti.sqrt(dp.dot(dp)),
+                                                     touching, crossed, vn, meff)
+                                    fn, pn = fn + dfn, pn + dpn
                             fv = fn * nrm + ft * t
                             fx, fy = fv[0], fv[1]
                         pair_f[s] = ti.Vector([fx, fy, ft])

@@ -66,7 +66,12 @@ class State:
             self.grain_tmp = place(ti.Vector.field(4, f64), n)
             self.x_tmp = place(ti.Vector.field(2, f64), n)
             self.ident_tmp = place(ti.field(i32), n)
-        if spec.crossing_correction:  # pairs whose overlap changed sign in this step
+        if spec.crossing_correction:
+            # Per list slot: did the pair overlap at the previous force evaluation (x_prev)? Set
+            # by the list build, updated where it changes: spotting a crossing then costs one
+            # byte per pair, not the partner's x_prev and a distance.
+            self.nb_touch = place(ti.field(ti.i8), spec.nb_capacity)
+            # The pairs whose overlap changed sign in this step.
             self.cross_i = place(ti.field(i32), spec.nb_capacity)
             self.cross_j = place(ti.field(i32), spec.nb_capacity)
         if spec.parallel:
@@ -144,7 +149,7 @@ class State:
 
 def fields_nbytes(objects) -> int:
     """Bytes of the dense payload of the Taichi fields among ``objects`` (others ignored)."""
-    size = {ti.f64: 8, ti.i64: 8, ti.f32: 4, ti.i32: 4}
+    size = {ti.f64: 8, ti.i64: 8, ti.f32: 4, ti.i32: 4, ti.i8: 1}
     total = 0
     for v in objects:
         if isinstance(v, ti.MatrixField):
