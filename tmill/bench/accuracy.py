@@ -1228,8 +1228,12 @@ def write_report(out: Path, res: dict[str, Any]) -> Path:
                and abs(r["ledger"]["relative_residual"]) > LEDGER_TOL]
         gear_bad = sorted({f"{label[r['scheme']]} at {r['dt']:.3g} s" for r in bad
                            if r["scheme"] != "verlet"})
-        verlet = sorted(((r["dt"], r["ledger"]["relative_residual"]) for r in res["drum"]["runs"]
-                         if r["scheme"] == "verlet"), reverse=True)
+        def residuals(scheme: str, runs: list) -> list[tuple[float, float]]:
+            """(dt, ledger residual) of ``scheme``'s seed-0 runs, largest dt first."""
+            return sorted(((r["dt"], r["ledger"]["relative_residual"]) for r in runs
+                           if r["scheme"] == scheme and r.get("seed", 0) == 0), reverse=True)
+
+        verlet = residuals("verlet", res["drum"]["runs"])
         if gear_bad:
             add("**Gear's ledger fails at large dt** (" + ", ".join(gear_bad) + "): the booked "
                 "tangential dissipation is several times too large. The cause is a stability "
@@ -1244,10 +1248,7 @@ def write_report(out: Path, res: dict[str, Any]) -> Path:
                 "at 10 µs the flow itself changes (the centre-of-mass angle moves by 6–7 σ). "
                 "With γ_T = 3000 /s one contact reaches the limit at dt = 18 µs, a grain with "
                 "three sticking contacts at ~6 µs; 7 µs is the onset, 5 µs is clear of it.\n")
-        gear_ok = sorted(((r["dt"], r["ledger"]["relative_residual"]) for r in res["drum"]["runs"]
-                          if r["scheme"] != "verlet" and r not in bad
-                          and r["scheme"] == DEFAULT.key and r.get("seed", 0) == 0),
-                         reverse=True)
+        gear_ok = residuals(DEFAULT.key, [r for r in res["drum"]["runs"] if r not in bad])
         if gear_ok:
             add("**Gear's ledger residual below the friction limit is second order in dt** ("
                 + ", ".join(f"{_e(v, '+.1e')} at {d:.3g} s" for d, v in gear_ok) + "), and it "

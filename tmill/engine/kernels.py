@@ -58,6 +58,15 @@ class Kernels:
             return ti.Vector([q[0, i][0], q[0, i][1]])
 
         @ti.func
+        def record_fault(code, step, i, value):
+            """Keep the first fault of a run: its code, step, slot and value (overlap ratio)."""
+            if st.fault[None] == 0:
+                st.fault[None] = code
+                st.fault_step[None] = step
+                st.fault_grain[None] = i
+                st.fault_value[None] = value
+
+        @ti.func
         def flag_overlap(step, i, overlap, rmin, par: ti.template()):
             """Record an overlap beyond the guard (fraction ``guard`` of the smaller radius).
             ``par``: called from the parallel step, whose threads meet faults in no fixed
@@ -68,11 +77,8 @@ class Kernels:
                     if st.grain_fault[i] == 0.0:
                         st.grain_fault[i] = overlap / rmin
                     ti.atomic_min(st.overlap_first[None], i)
-                elif st.fault[None] == 0:
-                    st.fault[None] = FAULT_OVERLAP
-                    st.fault_step[None] = step
-                    st.fault_grain[None] = i
-                    st.fault_value[None] = overlap / rmin
+                else:
+                    record_fault(FAULT_OVERLAP, step, i, overlap / rmin)
 
         @ti.func
         def record(i, j, fn, ft):
@@ -314,10 +320,8 @@ class Kernels:
                 x = q[0, i]
                 v = q[1, i]
                 bad = ti.math.isnan(x[0] + x[1] + v[0] + v[1]) or ti.math.isinf(x[0] + x[1])
-                if bad and st.fault[None] == 0:
-                    st.fault[None] = FAULT_NAN
-                    st.fault_step[None] = step
-                    st.fault_grain[None] = i
+                if bad:
+                    record_fault(FAULT_NAN, step, i, 0.0)
                 if then_predict:
                     predict(i)
                     maxd2 = ti.max(maxd2, displacement2(i))
@@ -371,10 +375,8 @@ class Kernels:
             ti.loop_config(serialize=True)
             for _ in range(1):
                 for i in range(n):
-                    if displacement2(i) > valid_d2 and st.fault[None] == 0:
-                        st.fault[None] = FAULT_LIST
-                        st.fault_step[None] = step
-                        st.fault_grain[None] = i
+                    if displacement2(i) > valid_d2:
+                        record_fault(FAULT_LIST, step, i, 0.0)
                 forces(step, omega, True)
 
         self.advance = lambda nsteps, omega, step0: run(0, nsteps, omega, step0)
@@ -387,5 +389,5 @@ class Kernels:
             acceleration=acceleration, displacement2=displacement2,
             cell_of=cell_of, **build_parts,
             pair_kinematics=pair_kinematics, onset=onset, flag_overlap=flag_overlap, law=law,
-            walls_of=walls_of,
+            walls_of=walls_of, record_fault=record_fault,
         )

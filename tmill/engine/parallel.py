@@ -46,7 +46,7 @@ class ParallelKernels:
         pos, velocity, predict, correct = f["pos"], f["velocity"], f["predict"], f["correct"]
         acceleration, displacement2 = f["acceleration"], f["displacement2"]
         pair_kinematics, law, flag_overlap = f["pair_kinematics"], f["law"], f["flag_overlap"]
-        onset, walls_of = f["onset"], f["walls_of"]
+        onset, walls_of, record_fault = f["onset"], f["walls_of"], f["record_fault"]
         n, dt = spec.n, spec.dt
         q, radius, mass = st.q, st.radius, st.mass
         crossings, clamp = spec.crossing_correction, spec.clamp_normal
@@ -79,13 +79,12 @@ class ParallelKernels:
             build()
 
         @ti.func
-        def reduce_maxd2():
-            ti.loop_config(serialize=True)
-            for _ in range(1):
-                m = 0.0
-                for b in range(nblocks):
-                    m = ti.max(m, part[b][3])
-                maxd2[None] = m
+        def max_of_blocks():
+            """The largest squared displacement over the blocks' maxima (call serially)."""
+            m = 0.0
+            for b in range(nblocks):
+                m = ti.max(m, part[b][3])
+            return m
 
         @ti.kernel
         def predict_kernel():
@@ -95,7 +94,9 @@ class ParallelKernels:
                     predict(i)
                     m = ti.max(m, displacement2(i))
                 part[b][3] = m
-            reduce_maxd2()
+            ti.loop_config(serialize=True)
+            for _ in range(1):
+                maxd2[None] = max_of_blocks()
 
         @ti.kernel
         def step_kernel(omega: ti.f64, step: ti.i64, then_predict: ti.i32):
@@ -174,21 +175,15 @@ class ParallelKernels:
                     # before NaNs (after the corrector), each at its lowest slot.
                     g, k = st.overlap_first[None], st.nan_first[None]
                     if g < n:
-                        st.fault[None] = FAULT_OVERLAP
-                        st.fault_step[None] = step
-                        st.fault_grain[None] = g
-                        st.fault_value[None] = st.grain_fault[g]
+                        record_fault(FAULT_OVERLAP, step, g, st.grain_fault[g])
                     elif k < n:
-                        st.fault[None] = FAULT_NAN
-                        st.fault_step[None] = step
-                        st.fault_grain[None] = k
-                    torque, power_n, power_t, dmax = 0.0, 0.0, 0.0, 0.0
+                        record_fault(FAULT_NAN, step, k, 0.0)
+                    torque, power_n, power_t = 0.0, 0.0, 0.0
                     for b in range(nblocks):
                         torque += part[b][0]
                         power_n += part[b][1]
                         power_t += part[b][2]
-                        dmax = ti.max(dmax, part[b][3])
-                    maxd2[None] = dmax
+                    maxd2[None] = max_of_blocks()
                     st.torque_sum[None] += torque
                     st.torque_steps[None] += 1
                     st.work[None] += torque * omega * dt
