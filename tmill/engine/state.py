@@ -37,24 +37,50 @@ class State:
             return field
 
         self.order = order
+        # Layout: Taichi lays the fields out in the order they are placed. The 0-d counters
+        # and accumulators come first, then what every step touches (per-grain state, the
+        # Verlet list), then what list builds and frames touch, the capacity arrays last. With
+        # the scalars last, behind ~1.5 MB of capacity arrays, a step cost 12 % more at N = 800
+        # and 9 % more at 12 800; the generated code is the same but for constant offsets, so
+        # this is a memory-system effect, measured rather than derived (docs/model.md).
+        self._place_scalars(fb)
         # Grain-major: a grain's Nordsieck values are contiguous (the pair loop reads a
         # partner's position and velocity together).
         self.q = ti.Vector.field(3, f64)
         fb.dense(ti.j, n).dense(ti.i, order).place(self.q)
         self.radius = place(ti.field(f64), n)
+        self.mass = place(ti.field(f64), n)
         self.inv_mass = place(ti.field(f64), n)
         self.inv_inertia = place(ti.field(f64), n)
-        self.mass = place(ti.field(f64), n)
-        self.ident = place(ti.field(i32), n)  # the scene's index of the grain in each slot
         self.force = place(ti.Vector.field(3, f64), n)  # (F_x, F_y, torque) dyn, dyn cm
-        self.pressure = place(ti.field(f64), n)
         self.x_ref = place(ti.Vector.field(2, f64), n)  # positions at the last list build
         self.x_prev = place(ti.Vector.field(2, f64), n)  # positions of the last force evaluation
+        self.nb_start = place(ti.field(i32), n + 1)
+        self.nb_list = place(ti.field(i32), spec.nb_capacity)
+        if spec.crossing_correction:
+            # Per list slot: did the pair overlap at the previous force evaluation (x_prev)? Set
+            # by the list build, updated where it changes: spotting a crossing then costs one
+            # byte per pair, not the partner's x_prev and a distance.
+            self.nb_touch = place(ti.field(ti.i8), spec.nb_capacity)
+        if spec.parallel:
+            # Faults found by many threads at once are reduced to the serial step's choice
+            # (parallel.py): each grain's first overlap ratio, written only by its own thread,
+            # and the lowest faulting slot (integer atomic_min: independent of thread timing).
+            self.grain_fault = place(ti.field(f64), n)
+            self.overlap_first = ti.field(i32)
+            self.nan_first = ti.field(i32)
+            fb.place(self.overlap_first, self.nan_first)
+        # Touched at list builds only.
         self.cell_count = place(ti.field(i32), spec.n_cells)
         self.cell_start = place(ti.field(i32), spec.n_cells + 1)
         self.cell_grains = place(ti.field(i32), n)
-        self.nb_start = place(ti.field(i32), n + 1)
-        self.nb_list = place(ti.field(i32), spec.nb_capacity)
+        self.ident = place(ti.field(i32), n)  # the scene's index of the grain in each slot
+        if spec.crossing_correction:
+            # The pairs whose overlap changed sign in this step.
+            self.cross_i = place(ti.field(i32), spec.nb_capacity)
+            self.cross_j = place(ti.field(i32), spec.nb_capacity)
+        # Frame quantities (measure) and scratch.
+        self.pressure = place(ti.field(f64), n)
         m = spec.contact_capacity
         self.c_i = place(ti.field(i32), m)
         self.c_j = place(ti.field(i32), m)
@@ -66,54 +92,29 @@ class State:
             self.grain_tmp = place(ti.Vector.field(4, f64), n)
             self.x_tmp = place(ti.Vector.field(2, f64), n)
             self.ident_tmp = place(ti.field(i32), n)
-        if spec.crossing_correction:
-            # Per list slot: did the pair overlap at the previous force evaluation (x_prev)? Set
-            # by the list build, updated where it changes: spotting a crossing then costs one
-            # byte per pair, not the partner's x_prev and a distance.
-            self.nb_touch = place(ti.field(ti.i8), spec.nb_capacity)
-            # The pairs whose overlap changed sign in this step.
-            self.cross_i = place(ti.field(i32), spec.nb_capacity)
-            self.cross_j = place(ti.field(i32), spec.nb_capacity)
-        if spec.parallel:
-            # Faults found by many threads at once are reduced to the serial step's choice
-            # (parallel.py): each grain's first overlap ratio, written only by its own thread,
-            # and the lowest faulting slot (integer atomic_min: independent of thread timing).
-            self.grain_fault = place(ti.field(f64), n)
-            self.overlap_first = ti.field(i32)
-            self.nan_first = ti.field(i32)
-            fb.place(self.overlap_first, self.nan_first)
-        # Scalars: counters, accumulators and the fault record.
-        self.n_contacts = ti.field(i32)
-        self.steps_done = ti.field(i32)
-        self.rebuilds = ti.field(i32)
-        self.fault = ti.field(i32)
-        self.fault_step = ti.field(ti.i64)
-        self.fault_grain = ti.field(i32)
-        self.fault_value = ti.field(f64)
-        self.torque_sum = ti.field(f64)  # Σ over steps of the drum torque (dyn cm)
-        self.torque_steps = ti.field(ti.i64)
-        self.work = ti.field(f64)  # erg, work of the drum on the grains
-        self.diss_n = ti.field(f64)  # erg, dissipated by the normal dashpot
-        self.diss_t = ti.field(f64)  # erg, dissipated by tangential friction
-        for s in (
-            self.n_contacts,
-            self.steps_done,
-            self.rebuilds,
-            self.fault,
-            self.fault_step,
-            self.fault_grain,
-            self.fault_value,
-            self.torque_sum,
-            self.torque_steps,
-            self.work,
-            self.diss_n,
-            self.diss_t,
-        ):
-            fb.place(s)
         self._tree = fb.finalize()
         if spec.parallel:
             self.overlap_first[None] = n  # n: no fault
             self.nan_first[None] = n
+
+    def _place_scalars(self, fb: ti.FieldsBuilder) -> None:
+        """Counters, accumulators and the fault record (0-d fields)."""
+        f64, i32, i64 = ti.f64, ti.i32, ti.i64
+        self.n_contacts = ti.field(i32)
+        self.steps_done = ti.field(i32)
+        self.rebuilds = ti.field(i32)
+        self.fault = ti.field(i32)
+        self.fault_step = ti.field(i64)
+        self.fault_grain = ti.field(i32)
+        self.fault_value = ti.field(f64)
+        self.torque_sum = ti.field(f64)  # Σ over steps of the drum torque (dyn cm)
+        self.torque_steps = ti.field(i64)
+        self.work = ti.field(f64)  # erg, work of the drum on the grains
+        self.diss_n = ti.field(f64)  # erg, dissipated by the normal dashpot
+        self.diss_t = ti.field(f64)  # erg, dissipated by tangential friction
+        fb.place(self.n_contacts, self.steps_done, self.rebuilds, self.fault, self.fault_step,
+                 self.fault_grain, self.fault_value, self.torque_sum, self.torque_steps,
+                 self.work, self.diss_n, self.diss_t)
 
     # Scalars carried across checkpoints; everything else is either derived or per-step scratch.
     ACCUMULATORS = ("torque_sum", "torque_steps", "work", "diss_n", "diss_t", "rebuilds")
