@@ -62,14 +62,15 @@ class ParallelKernels:
         # would pass that cache line back and forth for every grain).
         part = ti.Vector.field(4, ti.f64)
         maxd2, active = ti.field(ti.f64), ti.field(ti.i32)
-        fb.dense(ti.i, spec.nb_capacity).place(pair_f)
-        if track:
-            fb.dense(ti.i, spec.nb_capacity).place(pair_p)
-        fb.dense(ti.i, nblocks).place(part)
+        # Scalars first, as in State (state.py: the field layout); capacity arrays last.
         fb.place(maxd2, active)
+        fb.dense(ti.i, nblocks).place(part)
         tr = TransposedList(fb, spec)
         t_start, t_list = tr.start, tr.slots
         build, scratch = make_parallel_build(spec, st, f, tr, fb)
+        fb.dense(ti.i, spec.nb_capacity).place(pair_f)
+        if track:
+            fb.dense(ti.i, spec.nb_capacity).place(pair_p)
         self._fields = [pair_f, pair_p, part, maxd2, active, tr.start, tr.count, tr.slots,
                         *scratch]
         self._tree = fb.finalize()
