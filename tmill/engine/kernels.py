@@ -115,7 +115,8 @@ class Kernels:
         def wall_contact(i, step, xi, xi_prev, ri, vi, nrm, wall_v, code, rec: ti.template(),
                          par: ti.template()):
             """Grain i against a wall with inward normal ``nrm``, surface velocity ``wall_v``:
-            overlap ``xi`` now and ``xi_prev`` at the previous force evaluation (cm)."""
+            overlap ``xi`` now and ``xi_prev`` at the previous force evaluation (cm). Returns
+            the force and torque on i (F_x, F_y, τ; dyn, dyn cm), F_T, P_n and P_t."""
             meff = mass[i]
             dv = ti.Vector([vi[0], vi[1]]) - wall_v
             vn = dv.dot(nrm)
@@ -135,18 +136,16 @@ class Kernels:
                 dfn, dpn = onset(xi, xi_prev, touching, touching != (xi_prev > 0.0), vn, meff)
                 fn, pn = fn + dfn, pn + dpn
             f = fn * nrm + ft * t
-            # A plain store (not +=, an atomic in the parallel step): only grain i's thread
-            # writes st.force[i] here.
-            st.force[i] = st.force[i] + ti.Vector([f[0], f[1], -ri * ft])
-            return ft, pn, pt
+            return ti.Vector([f[0], f[1], -ri * ft]), ft, pn, pt
 
         @ti.func
-        def walls_of(i, step, omega, xi, xpi, vi, ri, rec: ti.template(), par: ti.template()):
+        def walls_of(i, step, omega, xi, xpi, vi, ri, fi, rec: ti.template(),
+                     par: ti.template()):
             """Grain i (position ``xi`` now and ``xpi`` at the last evaluation, cm; velocity
             ``vi`` = (v_x, v_y, ω) per step; radius ``ri``, cm) against the drum and the straight
-            walls: forces added to st.force[i]; returns the drum torque on it (dyn cm) and the
-            dissipation rates (erg/s). ``rec``: a frame (pressures, contact list); ``par``: see
-            ``flag_overlap``."""
+            walls: their forces added to ``fi`` one by one (drum first); returns ``fi``, the
+            drum torque on the grain (dyn cm) and the dissipation rates (erg/s). ``rec``: a
+            frame (pressures, contact list); ``par``: see ``flag_overlap``."""
             torque = 0.0
             power_n = 0.0
             power_t = 0.0
@@ -170,8 +169,9 @@ class Kernels:
                         nrm = -xi / r
                     p = -drum_r * nrm  # contact point on the wall
                     wall_v = omega * ti.Vector([-p[1], p[0]])
-                    ft, pn, pt = wall_contact(i, step, overlap, overlap_prev, ri, vi, nrm,
-                                              wall_v, DRUM, rec, par)
+                    fw, ft, pn, pt = wall_contact(i, step, overlap, overlap_prev, ri, vi, nrm,
+                                                  wall_v, DRUM, rec, par)
+                    fi += fw
                     torque += -drum_r * ft
                     if ti.static(track):
                         power_n += pn
@@ -184,83 +184,103 @@ class Kernels:
                 if ti.static(crossings and not rec):
                     overlap_prev = ri - (xpi - ti.Vector([px, py])).dot(nrm)
                 if overlap > 0.0 or overlap_prev > 0.0:
-                    _ft, pn, pt = wall_contact(i, step, overlap, overlap_prev, ri, vi, nrm,
-                                               ti.Vector([0.0, 0.0]), WALL_BASE - w, rec, par)
+                    fw, _ft, pn, pt = wall_contact(i, step, overlap, overlap_prev, ri, vi, nrm,
+                                                   ti.Vector([0.0, 0.0]), WALL_BASE - w, rec,
+                                                   par)
+                    fi += fw
                     if ti.static(track):
                         power_n += pn
                         power_t += pt
-            return torque, power_n, power_t
+            return fi, torque, power_n, power_t
 
         @ti.func
-        def forces(step, omega, rec: ti.template()):
-            """Forces, torques and pressures at the current q.
+        def grain_forces(i, step, omega, n_cross, rec: ti.template()):
+            """Grain i's listed pairs and walls at the current q, with ``rec`` for a frame
+            (pressures, contact list), else for a step (the list's touch flags kept up to
+            date; pairs whose overlap changed sign appended to the crossing list, which holds
+            ``n_cross`` pairs so far). The pairs' reactions are added to the partners'
+            st.force; grain i's own force starts from st.force[i] (what earlier grains' lists
+            added) and is returned — it stays in registers — with the drum torque on i
+            (dyn cm), the dissipation rates (erg/s; zero unless the ledger is tracked) and
+            the new ``n_cross``."""
+            xi = pos(i)
+            xpi = xi
+            if ti.static(crossings and not rec):
+                xpi = st.x_prev[i]
+            vi = velocity(i)
+            ri = radius[i]
+            mi = mass[i]
+            fi = st.force[i]
+            pi = 0.0
+            if ti.static(rec):
+                pi = st.pressure[i]
+            power_n = 0.0
+            power_t = 0.0
+            for s in range(st.nb_start[i], st.nb_start[i + 1]):
+                j = st.nb_list[s]
+                d = xi - pos(j)
+                rsum = ri + radius[j]
+                dist2 = d.dot(d)
+                touching = dist2 < rsum * rsum
+                if touching:
+                    nrm, t, overlap, vn, gt, meff, rj = pair_kinematics(xi, vi, ri, mi, j, d,
+                                                                        dist2)
+                    fn, ft, pn, pt = law(overlap, vn, gt, meff)
+                    flag_overlap(step, i, overlap, ti.min(ri, rj), False)
+                    if ti.static(rec):
+                        pi += fn
+                        st.pressure[j] += fn
+                        # F_N and F_T are symmetric under i ↔ j (n and t both flip), so
+                        # the pair is stored as (min, max) as the file format promises.
+                        record(ti.min(i, j), ti.max(i, j), fn, ft)
+                    if ti.static(clamp_kinks and not rec):
+                        dp = xpi - st.x_prev[j]
+                        dp2 = dp.dot(dp)
+                        if dp2 < rsum * rsum:  # touching before too (else: an onset)
+                            dfn, _dpn = onset(overlap, rsum - ti.sqrt(dp2), True, False, vn,
+                                              meff)
+                            fn += dfn
+                    f = fn * nrm + ft * t
+                    fi += ti.Vector([f[0], f[1], -ri * ft])
+                    st.force[j] += ti.Vector([-f[0], -f[1], -rj * ft])
+                    if ti.static(track):
+                        power_n += pn
+                        power_t += pt
+                if ti.static(crossings and not rec):
+                    now = ti.cast(1 if touching else 0, ti.i8)
+                    if st.nb_touch[s] != now:
+                        st.nb_touch[s] = now
+                        st.cross_i[n_cross] = i
+                        st.cross_j[n_cross] = j
+                        n_cross += 1
+            if ti.static(rec):
+                st.pressure[i] = pi
+            fi, torque, pn_w, pt_w = walls_of(i, step, omega, xi, xpi, vi, ri, fi, rec, False)
+            return fi, torque, power_n + pn_w, power_t + pt_w, n_cross
 
-            Returns the drum torque on the grains (dyn cm) and the normal and tangential
-            dissipation rates (erg/s; zero unless the ledger is tracked).
-            """
+        @ti.func
+        def clear_forces(rec: ti.template()):
             for i in range(n):
                 st.force[i] = ti.Vector([0.0, 0.0, 0.0])
                 if ti.static(rec):  # pressures are a frame quantity: not summed while stepping
                     st.pressure[i] = 0.0
             if ti.static(rec):
                 st.n_contacts[None] = 0
+
+        @ti.func
+        def forces(step, omega, rec: ti.template()):
+            """Forces and torques (st.force) at the current q; with ``rec`` also the pressures
+            and the contact list. Returns the drum torque on the grains (dyn cm) and the
+            normal and tangential dissipation rates (erg/s; zero unless the ledger is
+            tracked)."""
+            clear_forces(rec)
             torque = 0.0
             power_n = 0.0
             power_t = 0.0
             n_cross = 0
             for i in range(n):
-                xi = pos(i)
-                xpi = st.x_prev[i]
-                vi = velocity(i)
-                ri = radius[i]
-                mi = mass[i]
-                # Grain i's own sums stay in registers; they start from what earlier grains'
-                # lists already added, so the summation order (and result) is unchanged.
-                fi = st.force[i]
-                pi = 0.0
-                if ti.static(rec):
-                    pi = st.pressure[i]
-                for s in range(st.nb_start[i], st.nb_start[i + 1]):
-                    j = st.nb_list[s]
-                    d = xi - pos(j)
-                    rsum = ri + radius[j]
-                    dist2 = d.dot(d)
-                    touching = dist2 < rsum * rsum
-                    if touching:
-                        nrm, t, overlap, vn, gt, meff, rj = pair_kinematics(xi, vi, ri, mi, j, d,
-                                                                            dist2)
-                        fn, ft, pn, pt = law(overlap, vn, gt, meff)
-                        flag_overlap(step, i, overlap, ti.min(ri, rj), False)
-                        if ti.static(rec):
-                            pi += fn
-                            st.pressure[j] += fn
-                            # F_N and F_T are symmetric under i ↔ j (n and t both flip), so
-                            # the pair is stored as (min, max) as the file format promises.
-                            record(ti.min(i, j), ti.max(i, j), fn, ft)
-                        if ti.static(clamp_kinks and not rec):
-                            dp = xpi - st.x_prev[j]
-                            dp2 = dp.dot(dp)
-                            if dp2 < rsum * rsum:  # touching before too (else: an onset)
-                                dfn, _dpn = onset(overlap, rsum - ti.sqrt(dp2), True, False, vn,
-                                                  meff)
-                                fn += dfn
-                        f = fn * nrm + ft * t
-                        fi += ti.Vector([f[0], f[1], -ri * ft])
-                        st.force[j] += ti.Vector([-f[0], -f[1], -rj * ft])
-                        if ti.static(track):
-                            power_n += pn
-                            power_t += pt
-                    if ti.static(crossings and not rec):
-                        now = ti.cast(1 if touching else 0, ti.i8)
-                        if st.nb_touch[s] != now:
-                            st.nb_touch[s] = now
-                            st.cross_i[n_cross] = i
-                            st.cross_j[n_cross] = j
-                            n_cross += 1
+                fi, torque_i, pn_i, pt_i, n_cross = grain_forces(i, step, omega, n_cross, rec)
                 st.force[i] = fi
-                if ti.static(rec):
-                    st.pressure[i] = pi
-                torque_i, pn_i, pt_i = walls_of(i, step, omega, xi, xpi, vi, ri, rec, False)
                 torque += torque_i
                 if ti.static(track):
                     power_n += pn_i
@@ -287,14 +307,17 @@ class Kernels:
             return torque, power_n, power_t
 
         @ti.func
-        def acceleration(i):
-            """(a_x, a_y, α) of grain i from its force and torque, gravity included."""
-            f = st.force[i]
+        def acceleration_of(i, f):
+            """(a_x, a_y, α) of grain i under force and torque ``f``, gravity included."""
             a = ti.Vector([f[0] * st.inv_mass[i], f[1] * st.inv_mass[i],
                            f[2] * st.inv_inertia[i]])
             if ti.static(gravity != 0.0):
                 a[1] -= gravity
             return a
+
+        @ti.func
+        def acceleration(i):
+            return acceleration_of(i, st.force[i])
 
         @ti.func
         def predict_all():
@@ -311,7 +334,9 @@ class Kernels:
             bitwise the same as separate loops). Returns the largest squared displacement
             since the last list build (of the predicted positions). ``then_predict`` is a
             run-time flag (one well-predicted branch per grain): a template would compile
-            the loop twice, and compiling — even from Taichi's cache — is start-up time."""
+            the loop twice, and compiling — even from Taichi's cache — is start-up time.
+            (Correcting each grain inside the force loop, once its own list is done, was
+            13 % slower at N = 800.)"""
             maxd2 = 0.0
             for i in range(n):
                 if ti.static(crossings):
@@ -386,7 +411,7 @@ class Kernels:
         # Building blocks for the parallel step (parallel.py).
         self.funcs = dict(
             pos=pos, velocity=velocity, predict=predict, correct=correct,
-            acceleration=acceleration, displacement2=displacement2,
+            acceleration_of=acceleration_of, displacement2=displacement2,
             cell_of=cell_of, **build_parts,
             pair_kinematics=pair_kinematics, onset=onset, flag_overlap=flag_overlap, law=law,
             walls_of=walls_of, record_fault=record_fault,

@@ -44,7 +44,7 @@ class ParallelKernels:
     def __init__(self, spec: Spec, st: State, serial: Kernels) -> None:
         f = serial.funcs
         pos, velocity, predict, correct = f["pos"], f["velocity"], f["predict"], f["correct"]
-        acceleration, displacement2 = f["acceleration"], f["displacement2"]
+        acceleration_of, displacement2 = f["acceleration_of"], f["displacement2"]
         pair_kinematics, law, flag_overlap = f["pair_kinematics"], f["law"], f["flag_overlap"]
         onset, walls_of, record_fault = f["onset"], f["walls_of"], f["record_fault"]
         n, dt = spec.n, spec.dt
@@ -151,16 +151,16 @@ class ParallelKernels:
                         for k in range(t_start[i], t_start[i + 1]):
                             p = pair_f[t_list[k]]
                             fi += ti.Vector([-p[0], -p[1], -ri * p[2]])
-                        st.force[i] = fi
-                        torque_i, pn_i, pt_i = walls_of(i, step, omega, pos(i), st.x_prev[i],
-                                                        velocity(i), ri, False, True)
+                        fi, torque_i, pn_i, pt_i = walls_of(i, step, omega, pos(i),
+                                                            st.x_prev[i], velocity(i), ri, fi,
+                                                            False, True)
                         torque += torque_i
                         if ti.static(track):
                             power_n += pn_i
                             power_t += pt_i
                         if ti.static(crossings):
                             st.x_prev[i] = pos(i)
-                        correct(i, acceleration(i))
+                        correct(i, acceleration_of(i, fi))
                         x, v = q[0, i], q[1, i]
                         bad = ti.math.isnan(x[0] + x[1] + v[0] + v[1])
                         if bad or ti.math.isinf(x[0] + x[1]):
