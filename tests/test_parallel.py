@@ -85,12 +85,17 @@ def test_parallel_run_is_bitwise_identical_for_any_thread_count(run_cli, tmp_pat
     assert_same_datasets(*outs)
 
 
-@pytest.mark.parametrize("sort", [True, False])
-def test_parallel_build_is_the_serial_build_slot_for_slot(sort):
+@pytest.mark.parametrize(("sort", "scratch"), [(True, 8), (False, 8), (True, 1)])
+def test_parallel_build_is_the_serial_build_slot_for_slot(sort, scratch, monkeypatch):
     """Grid, slot order, list and list order from the parallel build equal the serial one's,
-    and the list still equals brute force after the grains have moved."""
+    and the list still equals brute force after the grains have moved. ``scratch`` = 1: nearly
+    every grain has more partners than the build keeps from its first search, so the second
+    search is what builds the list."""
     from test_neighbours import check
 
+    from tmill.engine import parallel_build
+
+    monkeypatch.setattr(parallel_build, "SCRATCH", scratch)
     sims = []
     for parallel in ("off", "on"):
         sc = load_scene({"grains": {"count": 300, "radius": [0.05, 0.11], "seed": 11},

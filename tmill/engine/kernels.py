@@ -31,7 +31,8 @@ from tmill.frame import DRUM, WALL_BASE
 
 class Kernels:
     """Compiled entry points: ``advance(K, Ω, step0) -> steps done``, ``measure(Ω, step)``,
-    ``rebuild()``, ``initialise(Ω)`` (the first, third and fourth share one kernel)."""
+    ``rebuild(keep_slots=False)``, ``initialise(Ω)`` (the first, third and fourth share one
+    kernel)."""
 
     def __init__(self, spec: Spec, st: State) -> None:
         n = spec.n
@@ -356,9 +357,9 @@ class Kernels:
         def run(mode: ti.i32, nsteps: ti.i32, omega: ti.f64, step0: ti.i64) -> ti.i32:
             """mode 0: ``nsteps`` steps numbered from ``step0`` at drum speed ``omega`` (rad/s);
             1: start the scheme with the true initial accelerations in q₂ (higher orders zero);
-            2: build the list. Returns the steps done (fewer than ``nsteps`` after a fault).
-            One kernel for the three, so the force routine is compiled (and loaded from
-            Taichi's cache) once."""
+            2: build the list; 3: build it keeping the slot order (no spatial sort). Returns
+            the steps done (fewer than ``nsteps`` after a fault). One kernel for all, so the
+            force routine is compiled (and loaded from Taichi's cache) once."""
             ti.loop_config(serialize=True)
             for _ in range(1):
                 st.steps_done[None] = 0
@@ -375,11 +376,11 @@ class Kernels:
                 else:
                     maxd2 = 2.0 * rebuild_d2 + 1.0
                 for s in range(nsteps if mode == 0 else 1):
-                    if st.fault[None] == 0 or mode == 2:
+                    if st.fault[None] == 0 or mode >= 2:
                         step = step0 + s
                         if maxd2 > rebuild_d2:
-                            rebuild()
-                        if mode != 2:
+                            rebuild(mode != 3)
+                        if mode <= 1:
                             torque, power_n, power_t = forces(step, omega, False)
                             if mode == 1:
                                 for i in range(n):
@@ -406,7 +407,7 @@ class Kernels:
 
         self.advance = lambda nsteps, omega, step0: run(0, nsteps, omega, step0)
         self.initialise = lambda omega: run(1, 0, omega, 0)
-        self.rebuild = lambda: run(2, 0, 0.0, 0)
+        self.rebuild = lambda keep_slots=False: run(3 if keep_slots else 2, 0, 0.0, 0)
         self.measure = measure
         # Building blocks for the parallel step (parallel.py).
         self.funcs = dict(

@@ -8,12 +8,15 @@ so the list — and with it the order of force summation — is a deterministic 
 and the slot order; the parallel step's build (parallel_build.py) produces the same list slot for
 slot.
 
-With ``spatial_sort`` each build also moves the grains into cell order (the counting sort's
-output, stable within a cell): a grain's partners then sit a few slots away in memory, not
-anywhere among N (−16 % per step at N = 12 800). ``ident[k]`` is the scene's index of the grain
-in slot k; :class:`~tmill.engine.simulation.Simulation` maps every result back through it. The
-sort is idempotent for unchanged ``x_ref`` (stable), so rebuilding from a checkpoint's ``x_ref``
-reproduces the slot order and the list exactly.
+With ``spatial_sort`` every :data:`SORT_EVERY`-th build (counting all builds of the run) also
+moves the grains into cell order (the counting sort's output, stable within a cell): a grain's
+partners then sit a few slots away in memory, not anywhere among N (−16 % per step at
+N = 12 800). Between sorts grains move less than a cell, so the order stays nearly sorted.
+``ident[k]`` is the scene's index of the grain in slot k;
+:class:`~tmill.engine.simulation.Simulation` maps every result back through it. A build that
+keeps the slot order (``may_sort`` false) from a checkpoint's slots and ``x_ref`` reproduces its
+list exactly, whether or not the build it replaces sorted (a stable sort of sorted slots keeps
+them).
 """
 
 # No "from __future__ import annotations": Taichi reads ti.template() annotations as objects.
@@ -24,6 +27,10 @@ from tmill.engine.spec import Spec
 from tmill.engine.state import FAULT_CAPACITY, State
 
 HALF_STENCIL = ((0, 0), (1, -1), (1, 0), (1, 1), (0, 1))
+
+#: Builds per spatial sort. Moving every grain's state costs ~30 % of a build at N = 10⁵, and
+#: grains move less than skin/2 per build; docs/model.md has the measurements.
+SORT_EVERY = 4
 
 
 def make_neighbours(spec: Spec, st: State):
@@ -80,10 +87,14 @@ def make_neighbours(spec: Spec, st: State):
         return ti.cast(1 if dp.dot(dp) < rsum * rsum else 0, ti.i8)
 
     @ti.func
-    def partners(i, k0, write: ti.template()):
-        """Count grain i's list partners (at ``x_ref``) and, with ``write``, store them from
-        list slot ``k0`` on. Half stencil: own cell (partners j > i) and four forward cells (all
-        partners), so each pair is listed once, with half the distance tests of a full scan."""
+    def partners(i, k0, write: ti.template(), out: ti.template(), limit,
+                 is_list: ti.template()):
+        """Count grain i's list partners (at ``x_ref``) and, with ``write``, store them in
+        ``out`` from slot ``k0`` on, below slot ``limit``: the Verlet list itself
+        (``is_list``: ``st.nb_list``, with its touch flags; a partner beyond the capacity is a
+        fault) or a scratch array (the parallel build's). Half stencil: own cell (partners
+        j > i) and four forward cells (all partners), so each pair is listed once, with half
+        the distance tests of a full scan."""
         k = k0
         xi = st.x_ref[i]
         ri = radius[i]
@@ -100,18 +111,21 @@ def make_neighbours(spec: Spec, st: State):
                         d = xi - st.x_ref[j]
                         if d.dot(d) < cut * cut:
                             if ti.static(write):
-                                if k < capacity:
-                                    st.nb_list[k] = j
-                                    if ti.static(crossings):
+                                if k < limit:
+                                    out[k] = j
+                                    if ti.static(crossings and is_list):
                                         st.nb_touch[k] = touched(i, j)
-                                elif st.fault[None] == 0:
-                                    st.fault[None] = FAULT_CAPACITY
-                                    st.fault_grain[None] = i
+                                elif ti.static(is_list):
+                                    if st.fault[None] == 0:
+                                        st.fault[None] = FAULT_CAPACITY
+                                        st.fault_grain[None] = i
                             k += 1
         return k - k0
 
     @ti.func
-    def rebuild():
+    def rebuild(may_sort):
+        """Bin the grains, sort them into cell order if ``may_sort`` and it is a sorting build
+        (see the module's docstring), and build the list at the current positions."""
         for c in range(ncx * ncy):
             st.cell_count[c] = 0
         for i in range(n):
@@ -131,11 +145,12 @@ def make_neighbours(spec: Spec, st: State):
             st.cell_grains[st.cell_start[c] + st.cell_count[c]] = i
             st.cell_count[c] += 1
         if ti.static(sort):
-            permute_into_cell_order()
+            if may_sort and st.rebuilds[None] % SORT_EVERY == 0:
+                permute_into_cell_order()
         k = 0
         for i in range(n):
             st.nb_start[i] = k
-            k += partners(i, k, True)
+            k += partners(i, k, True, st.nb_list, capacity, True)
         st.nb_start[n] = ti.min(k, capacity)
         st.rebuilds[None] += 1
 

@@ -76,8 +76,8 @@ class ParallelKernels:
         self._tree = fb.finalize()
 
         @ti.kernel
-        def rebuild_kernel():
-            build()
+        def rebuild_kernel(may_sort: ti.i32):
+            build(may_sort)
 
         @ti.func
         def max_of_blocks():
@@ -202,13 +202,13 @@ class ParallelKernels:
                 if maxd2[None] > rebuild_d2:
                     if st.fault[None] != 0:
                         break  # a rebuild would re-sort the slots the fault record names
-                    rebuild_kernel()
+                    rebuild_kernel(1)
                 step_kernel(omega, step0 + s, 1 if s < nsteps - 1 else 0)
             return int(st.steps_done[None])
 
         self.advance = advance
         self.measure = serial.measure
-        self.rebuild = rebuild_kernel
+        self.rebuild = lambda keep_slots=False: rebuild_kernel(0 if keep_slots else 1)
         self.initialise = serial.initialise
 
     def nbytes(self) -> int:

@@ -12,11 +12,15 @@ The list itself is written per grain at its offset, in the serial build's order.
 
 import taichi as ti
 
+from tmill.engine.neighbours import SORT_EVERY
 from tmill.engine.spec import Spec
 from tmill.engine.state import FAULT_CAPACITY, State
 
 #: Elements per block of the prefix sums.
 SCAN_BLOCK = 1024
+#: Partners per grain kept from the counting search for the list (in the paper's drum a grain
+#: lists 2.6 on average and at most 7 at N = 10⁵); a grain with more is searched again.
+SCRATCH = 8
 
 
 class TransposedList:
@@ -39,9 +43,13 @@ def make_parallel_build(spec: Spec, st: State, funcs: dict, tr: TransposedList,
     cell_of, partners, permute, pos = funcs["cell_of"], funcs["partners"], funcs["permute"], \
         funcs["pos"]
     sort = spec.spatial_sort
+    touched = funcs["touched"]
+    crossings = spec.crossing_correction
     cell_id, nb_count = ti.field(ti.i32), ti.field(ti.i32)
+    found = ti.field(ti.i32)  # per grain, its first SCRATCH partners
     blocks = ti.field(ti.i32)
     fb.dense(ti.i, n).place(cell_id, nb_count)
+    fb.dense(ti.i, n * SCRATCH).place(found)
     fb.dense(ti.i, (max(ncells, n) + SCAN_BLOCK - 1) // SCAN_BLOCK + 1).place(blocks)
 
     @ti.func
@@ -79,7 +87,7 @@ def make_parallel_build(spec: Spec, st: State, funcs: dict, tr: TransposedList,
             a[m] = v
 
     @ti.func
-    def build():
+    def build(may_sort):
         for c in range(ncells):
             st.cell_count[c] = 0
         for i in range(n):
@@ -97,13 +105,24 @@ def make_parallel_build(spec: Spec, st: State, funcs: dict, tr: TransposedList,
         for c in range(ncells):
             sort_range(st.cell_grains, st.cell_start[c], st.cell_start[c + 1])
         if ti.static(sort):
-            permute()
+            if may_sort and st.rebuilds[None] % SORT_EVERY == 0:
+                permute()
+        # One search per grain: its first SCRATCH partners are kept, in list order, and
+        # copied to the list once the offsets are known; a grain with more searches again.
         for i in range(n):
-            nb_count[i] = partners(i, 0, False)
+            nb_count[i] = partners(i, i * SCRATCH, True, found, (i + 1) * SCRATCH, False)
         scan(nb_count, st.nb_start, n)
         for i in range(n):
+            k0, m = st.nb_start[i], nb_count[i]
             if st.nb_start[i + 1] <= capacity:
-                partners(i, st.nb_start[i], True)
+                if m <= SCRATCH:
+                    for k in range(m):
+                        j = found[i * SCRATCH + k]
+                        st.nb_list[k0 + k] = j
+                        if ti.static(crossings):
+                            st.nb_touch[k0 + k] = touched(i, j)
+                else:
+                    partners(i, k0, True, st.nb_list, capacity, True)
         ti.loop_config(serialize=True)
         for _ in range(1):
             if st.nb_start[n] > capacity:
@@ -129,4 +148,4 @@ def make_parallel_build(spec: Spec, st: State, funcs: dict, tr: TransposedList,
         for j in range(n):
             sort_range(tr.slots, tr.start[j], tr.start[j + 1])
 
-    return build, (cell_id, nb_count, blocks)
+    return build, (cell_id, nb_count, found, blocks)

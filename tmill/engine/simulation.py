@@ -326,18 +326,15 @@ class Simulation:
         sc = self.scene
         st.load_grains(sc.radius, sc.mass, sc.inertia, ident=slots)
         q = np.array(ckpt["q"], dtype=np.float64)
-        # The Verlet list (and the slot order: the spatial sort is stable, so it keeps the
-        # checkpoint's order for the positions that order was sorted at) is a deterministic
-        # function of the positions it was built from: rebuild it from x_ref so the force
+        # The Verlet list is a deterministic function of the slot order and the positions it
+        # was built from: rebuild it from x_ref, keeping the checkpoint's slots, so the force
         # summation order matches the interrupted run.
         q_build = q[:, slots]
         q_build[0, :, :2] = np.asarray(ckpt["x_ref"])[slots]
         st.x_prev.from_numpy(np.array(ckpt["x_prev"], dtype=np.float64)[slots])
         st.q.from_numpy(q_build)
-        self._k.rebuild()
-        # A state carried in from elsewhere (tmill.bench.accuracy.carry_state) was sorted at
-        # other positions: the build may have moved grains, so place q by the slots it left.
-        st.q.from_numpy(q[:, self._slots()])
+        self._k.rebuild(keep_slots=True)
+        st.q.from_numpy(q[:, slots])
         st.set_accumulators({k: ckpt[f"acc_{k}"].item() if hasattr(ckpt[f"acc_{k}"], "item")
                              else ckpt[f"acc_{k}"] for k in st.ACCUMULATORS})
         self.step = int(ckpt["step"])
