@@ -70,7 +70,7 @@ class State:
             self.overlap_first = ti.field(i32)
             self.nan_first = ti.field(i32)
             fb.place(self.overlap_first, self.nan_first)
-        # Touched at list builds only.
+        # Touched at list builds, or (the crossing lists) by a few pairs per step.
         self.cell_count = place(ti.field(i32), spec.n_cells)
         self.cell_start = place(ti.field(i32), spec.n_cells + 1)
         self.cell_grains = place(ti.field(i32), n)
