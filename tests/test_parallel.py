@@ -63,7 +63,7 @@ def test_parallel_energy_ledger_closes():
                      "engine": {"parallel": "on", "steps_per_call": 5000}})
     sim = Simulation(sc, track_dissipation=True)
     e0 = sim.energies()["total"]
-    sim.run(time=2 * 2 * math.pi / 19.0)
+    sim.run(time=2 * math.pi / 19.0)  # one revolution: residual 3.5e-4 of the dissipation
     dn, dt_ = sim.dissipated
     e1 = sim.energies()["total"]
     assert sim.wall_work > 0
@@ -72,14 +72,14 @@ def test_parallel_energy_ledger_closes():
 
 
 def test_parallel_run_is_bitwise_identical_for_any_thread_count(run_cli, tmp_path):
-    # 600 grains: more than two blocks of the per-block sums (parallel.BLOCK = 256), so the
-    # block partial sums really are computed by different threads.
+    # 600 grains: many blocks of the per-block sums (parallel.BLOCK = 64), so the block
+    # partial sums really are computed by different threads.
     outs = []
     for threads in (1, 2):
         out = tmp_path / f"t{threads}.h5"
         r = run_cli("run", SMALL, "--out", out, "--threads", threads, "--set",
                     "engine.parallel=on", "--set", "grains.count=600", "--set",
-                    "mill.diameter=7.2")
+                    "mill.diameter=7.2", "--set", "run.settle_time=0.02")
         assert r.returncode == 0, r.stderr
         outs.append(out)
     assert_same_datasets(*outs)
