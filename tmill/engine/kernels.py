@@ -91,6 +91,17 @@ class Kernels:
             st.n_contacts[None] = k + 1
 
         @ti.func
+        def listed_pair(xi, ri, s):
+            """List slot s of a grain at ``xi`` with radius ``ri`` (cm): the partner j, the
+            centre offset d = x_i − x_j and |d|² (cm, cm²), R_i + R_j (cm) and whether the two
+            overlap — the one distance test every decision about the pair is taken from."""
+            j = st.nb_list[s]
+            d = xi - pos(j)
+            rsum = ri + radius[j]
+            dist2 = d.dot(d)
+            return j, d, dist2, rsum, dist2 < rsum * rsum
+
+        @ti.func
         def pair_kinematics(xi, vi, ri, mi, j, d, dist2):
             """Normal n (unit, from j to i), tangent t, overlap (cm), v_n and g_t (cm/s),
             m_eff (g) and R_j (cm) of a pair with centre offset ``d`` = x_i − x_j (cm, |d|² =
@@ -218,11 +229,7 @@ class Kernels:
             power_n = 0.0
             power_t = 0.0
             for s in range(st.nb_start[i], st.nb_start[i + 1]):
-                j = st.nb_list[s]
-                d = xi - pos(j)
-                rsum = ri + radius[j]
-                dist2 = d.dot(d)
-                touching = dist2 < rsum * rsum
+                j, d, dist2, rsum, touching = listed_pair(xi, ri, s)
                 if touching:
                     nrm, t, overlap, vn, gt, meff, rj = pair_kinematics(xi, vi, ri, mi, j, d,
                                                                         dist2)
@@ -414,6 +421,7 @@ class Kernels:
             pos=pos, velocity=velocity, predict=predict, correct=correct,
             acceleration_of=acceleration_of, displacement2=displacement2,
             cell_of=cell_of, **build_parts,
-            pair_kinematics=pair_kinematics, onset=onset, flag_overlap=flag_overlap, law=law,
+            listed_pair=listed_pair, pair_kinematics=pair_kinematics, onset=onset,
+            flag_overlap=flag_overlap, law=law,
             walls_of=walls_of, record_fault=record_fault,
         )

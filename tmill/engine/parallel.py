@@ -46,6 +46,7 @@ class ParallelKernels:
         pos, velocity, predict, correct = f["pos"], f["velocity"], f["predict"], f["correct"]
         acceleration_of, displacement2 = f["acceleration_of"], f["displacement2"]
         pair_kinematics, law, flag_overlap = f["pair_kinematics"], f["law"], f["flag_overlap"]
+        listed_pair = f["listed_pair"]
         onset, walls_of, record_fault = f["onset"], f["walls_of"], f["record_fault"]
         n, dt = spec.n, spec.dt
         q, radius, mass = st.q, st.radius, st.mass
@@ -106,11 +107,7 @@ class ParallelKernels:
                 if active[None] == 1:
                     xi, xpi, vi, ri, mi = pos(i), st.x_prev[i], velocity(i), radius[i], mass[i]
                     for s in range(st.nb_start[i], st.nb_start[i + 1]):
-                        j = st.nb_list[s]
-                        d = xi - pos(j)
-                        rsum = ri + radius[j]
-                        dist2 = d.dot(d)
-                        touching = dist2 < rsum * rsum
+                        j, d, dist2, rsum, touching = listed_pair(xi, ri, s)
                         crossed = False
                         if ti.static(crossings):
                             now = ti.cast(1 if touching else 0, ti.i8)
