@@ -1228,10 +1228,11 @@ def write_report(out: Path, res: dict[str, Any]) -> Path:
                and abs(r["ledger"]["relative_residual"]) > LEDGER_TOL]
         gear_bad = sorted({f"{label[r['scheme']]} at {r['dt']:.3g} s" for r in bad
                            if r["scheme"] != "verlet"})
-        def residuals(scheme: str, runs: list) -> list[tuple[float, float]]:
-            """(dt, ledger residual) of ``scheme``'s seed-0 runs, largest dt first."""
-            return sorted(((r["dt"], r["ledger"]["relative_residual"]) for r in runs
-                           if r["scheme"] == scheme and r.get("seed", 0) == 0), reverse=True)
+        def residuals(scheme: str, runs: list) -> str:
+            """"residual at dt, …" of ``scheme``'s seed-0 runs, largest dt first ("" if none)."""
+            pairs = sorted(((r["dt"], r["ledger"]["relative_residual"]) for r in runs
+                            if r["scheme"] == scheme and r.get("seed", 0) == 0), reverse=True)
+            return ", ".join(f"{_e(v, '+.1e')} at {d:.3g} s" for d, v in pairs)
 
         verlet = residuals("verlet", res["drum"]["runs"])
         if gear_bad:
@@ -1251,7 +1252,7 @@ def write_report(out: Path, res: dict[str, Any]) -> Path:
         gear_ok = residuals(DEFAULT.key, [r for r in res["drum"]["runs"] if r not in bad])
         if gear_ok:
             add("**Gear's ledger residual below the friction limit is second order in dt** ("
-                + ", ".join(f"{_e(v, '+.1e')} at {d:.3g} s" for d, v in gear_ok) + "), and it "
+                + gear_ok + "), and it "
                 "comes from the crossing correction: the correction books its dashpot power "
                 "to first order (the impulse-weighted P₀ term), but the work of its elastic "
                 "term (Ḟ₀ = −Y v_n over the fraction of the step) is not in any ledger term — "
@@ -1262,7 +1263,7 @@ def write_report(out: Path, res: dict[str, Any]) -> Path:
                 "errors are 100× larger.\n")
         if verlet:
             add("**Verlet's ledger residual is first order in dt** ("
-                + ", ".join(f"{_e(v, '+.1e')} at {d:.3g} s" for d, v in verlet) + "): it "
+                + verlet + "): it "
                 "evaluates the dashpot and the friction at the half-step velocity, so what it "
                 "books as dissipated differs from the energy it removes by O(dt), the same "
                 "first-order error as in its contact time. No instability: its statistics stay "
