@@ -328,6 +328,13 @@ class Kernels:
             return acceleration_of(i, st.force[i])
 
         @ti.func
+        def blown_up(i):
+            """Grain i's corrected state is not finite: NaN in x + y + v_x + v_y, or x + y
+            infinite (the one blow-up test of the serial and the parallel step)."""
+            x, v = q[0, i], q[1, i]
+            return ti.math.isnan(x[0] + x[1] + v[0] + v[1]) or ti.math.isinf(x[0] + x[1])
+
+        @ti.func
         def predict_all():
             maxd2 = 0.0
             for i in range(n):
@@ -350,10 +357,7 @@ class Kernels:
                 if ti.static(crossings):
                     st.x_prev[i] = pos(i)  # where this step's forces were evaluated
                 correct(i, acceleration(i))
-                x = q[0, i]
-                v = q[1, i]
-                bad = ti.math.isnan(x[0] + x[1] + v[0] + v[1]) or ti.math.isinf(x[0] + x[1])
-                if bad:
+                if blown_up(i):
                     record_fault(FAULT_NAN, step, i, 0.0)
                 if then_predict:
                     predict(i)
@@ -422,6 +426,6 @@ class Kernels:
             acceleration_of=acceleration_of, displacement2=displacement2,
             cell_of=cell_of, **build_parts,
             listed_pair=listed_pair, pair_kinematics=pair_kinematics, onset=onset,
-            flag_overlap=flag_overlap, law=law,
+            flag_overlap=flag_overlap, law=law, blown_up=blown_up,
             walls_of=walls_of, record_fault=record_fault,
         )

@@ -46,10 +46,10 @@ class ParallelKernels:
         pos, velocity, predict, correct = f["pos"], f["velocity"], f["predict"], f["correct"]
         acceleration_of, displacement2 = f["acceleration_of"], f["displacement2"]
         pair_kinematics, law, flag_overlap = f["pair_kinematics"], f["law"], f["flag_overlap"]
-        listed_pair = f["listed_pair"]
+        listed_pair, blown_up = f["listed_pair"], f["blown_up"]
         onset, walls_of, record_fault = f["onset"], f["walls_of"], f["record_fault"]
         n, dt = spec.n, spec.dt
-        q, radius, mass = st.q, st.radius, st.mass
+        radius, mass = st.radius, st.mass
         crossings, clamp = spec.crossing_correction, spec.clamp_normal
         track = spec.track_dissipation
         rebuild_d2 = (0.45 * spec.skin) ** 2
@@ -158,9 +158,7 @@ class ParallelKernels:
                         if ti.static(crossings):
                             st.x_prev[i] = pos(i)
                         correct(i, acceleration_of(i, fi))
-                        x, v = q[0, i], q[1, i]
-                        bad = ti.math.isnan(x[0] + x[1] + v[0] + v[1])
-                        if bad or ti.math.isinf(x[0] + x[1]):
+                        if blown_up(i):
                             ti.atomic_min(st.nan_first[None], i)
                         if then_predict == 1:
                             predict(i)
