@@ -2,11 +2,15 @@
 
 The two paths sum forces in different orders, so they agree to round-off, not bitwise; the
 parallel path is bitwise the same for any thread count (a subprocess per count: Taichi's thread
-pool is fixed at initialisation)."""
+pool is fixed at initialisation). Both schemes are tested on the CPU: "strips" (what CPUs run)
+and "pairs" (what GPUs run, forced here)."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -21,6 +25,27 @@ SMALL = SCENES / "tests" / "small-mill.toml"
 SPINNING = {"run.settle_time": 0.0, "run.spinup_time": 0.0, "mill.omega": 19.0}
 
 
+#: Run the CLI with the parallel step's scheme forced to "pairs" (argv after the script).
+PAIRS_CLI = ("import dataclasses, sys; import tmill.engine.spec as s; m = s.make_spec; "
+             "s.make_spec = lambda *a, **k: dataclasses.replace(m(*a, **k), parallel='pairs'); "
+             "from tmill.cli import main; raise SystemExit(main(sys.argv[1:]))")
+
+
+@pytest.fixture(params=["strips", "pairs"])
+def scheme(request, monkeypatch):
+    """The parallel step's scheme for this test (make_spec patched where it is parallel)."""
+    from tmill.engine import spec
+
+    make = spec.make_spec
+
+    def patched(*args, **kwargs):
+        sp = make(*args, **kwargs)
+        return dataclasses.replace(sp, parallel=request.param) if sp.parallel else sp
+
+    monkeypatch.setattr(spec, "make_spec", patched)
+    return request.param
+
+
 def _run(parallel: str, steps: int):
     sim = Simulation(load_scene(SMALL, overrides={**SPINNING, "engine.parallel": parallel}),
                      track_dissipation=True)
@@ -28,9 +53,9 @@ def _run(parallel: str, steps: int):
     return sim
 
 
-def test_parallel_step_agrees_with_the_serial_one():
+def test_parallel_step_agrees_with_the_serial_one(scheme):
     a, b = _run("off", 3000), _run("on", 3000)
-    assert not a.spec.parallel and b.spec.parallel
+    assert not a.spec.parallel and b.spec.parallel == scheme
     assert a.rebuilds > 2 and b.rebuilds == a.rebuilds
     sa, sb = a.state(), b.state()
     # 1e-9 cm: the sums differ in the last bit, amplified by 3000 steps of contact dynamics.
@@ -47,7 +72,7 @@ def test_parallel_step_agrees_with_the_serial_one():
     b.close()
 
 
-def test_parallel_head_on_collision_is_exact():
+def test_parallel_head_on_collision_is_exact(scheme):
     """The crossing correction is the same in both paths: e_n to the acceptance bound at an
     arbitrary phase."""
     r = cases.head_on(steps_per_contact=50.6, engine={"parallel": "on"})
@@ -56,6 +81,8 @@ def test_parallel_head_on_collision_is_exact():
 
 
 def test_parallel_energy_ledger_closes():
+    # The "strips" scheme (a CPU's); "pairs" sums the same ledger terms, and its agreement with
+    # the serial step's wall work and dissipation is tested above.
     sc = load_scene({"name": "fast", "grains": {"count": 12, "radius": [0.05, 0.11], "seed": 7},
                      "mill": {"diameter": 3.2, "omega": 19.0},
                      "run": {"settle_time": 0.0, "spinup_time": 0.0, "measure_time": 0.0,
@@ -71,15 +98,21 @@ def test_parallel_energy_ledger_closes():
     sim.close()
 
 
-def test_parallel_run_is_bitwise_identical_for_any_thread_count(run_cli, tmp_path):
-    # 600 grains: many blocks of the per-block sums (parallel.BLOCK = 64), so the block
-    # partial sums really are computed by different threads.
+@pytest.mark.parametrize("forced", ["strips", "pairs"])
+def test_parallel_run_is_bitwise_identical_for_any_thread_count(run_cli, tmp_path, forced):
+    # 600 grains in a 7.2 cm drum: 28 strips of cell columns (and 10 blocks of
+    # parallel.BLOCK = 64 grains), so the two threads really do compute different parts.
     outs = []
     for threads in (1, 2):
         out = tmp_path / f"t{threads}.h5"
-        r = run_cli("run", SMALL, "--out", out, "--threads", threads, "--set",
-                    "engine.parallel=on", "--set", "grains.count=600", "--set",
-                    "mill.diameter=7.2", "--set", "run.settle_time=0.02")
+        args = ["run", SMALL, "--out", out, "--threads", threads, "--set",
+                "engine.parallel=on", "--set", "grains.count=600", "--set",
+                "mill.diameter=7.2", "--set", "run.settle_time=0.02"]
+        if forced == "strips":
+            r = run_cli(*args)
+        else:
+            r = subprocess.run([sys.executable, "-c", PAIRS_CLI, *map(str, args)],
+                               cwd=tmp_path, capture_output=True, text=True, timeout=600)
         assert r.returncode == 0, r.stderr
         outs.append(out)
     assert_same_datasets(*outs)
@@ -112,7 +145,7 @@ def test_parallel_build_is_the_serial_build_slot_for_slot(sort, scratch, monkeyp
         s.close()
 
 
-def test_parallel_blow_up_names_what_the_serial_step_names():
+def test_parallel_blow_up_names_what_the_serial_step_names(scheme):
     """Many grains overlap past the guard in the same steps: the parallel step's threads meet
     them in no fixed order, yet the error (step, grain, overlap) is the serial step's."""
     from tmill.errors import SimulationError

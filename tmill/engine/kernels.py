@@ -206,7 +206,7 @@ class Kernels:
             return fi, torque, power_n, power_t
 
         @ti.func
-        def grain_forces(i, step, omega, n_cross, rec: ti.template()):
+        def grain_forces(i, step, omega, n_cross, rec: ti.template(), par: ti.template()):
             """Grain i's listed pairs and walls at the current q, with ``rec`` for a frame
             (pressures, contact list), else for a step (the list's touch flags kept up to
             date; pairs whose overlap changed sign appended to the crossing list, which holds
@@ -214,7 +214,7 @@ class Kernels:
             st.force; grain i's own force starts from st.force[i] (what earlier grains' lists
             added) and is returned — it stays in registers — with the drum torque on i
             (dyn cm), the dissipation rates (erg/s; zero unless the ledger is tracked) and
-            the new ``n_cross``."""
+            the new ``n_cross``. ``par``: see ``flag_overlap``."""
             xi = pos(i)
             xpi = xi
             if ti.static(crossings and not rec):
@@ -234,7 +234,7 @@ class Kernels:
                     nrm, t, overlap, vn, gt, meff, rj = pair_kinematics(xi, vi, ri, mi, j, d,
                                                                         dist2)
                     fn, ft, pn, pt = law(overlap, vn, gt, meff)
-                    flag_overlap(step, i, overlap, ti.min(ri, rj), False)
+                    flag_overlap(step, i, overlap, ti.min(ri, rj), par)
                     if ti.static(rec):
                         pi += fn
                         st.pressure[j] += fn
@@ -250,7 +250,9 @@ class Kernels:
                             fn += dfn
                     f = fn * nrm + ft * t
                     fi += ti.Vector([f[0], f[1], -ri * ft])
-                    st.force[j] += ti.Vector([-f[0], -f[1], -rj * ft])
+                    # A plain load and store, not +=: in a parallel loop (the "strips" step) a
+                    # field's += compiles to a compare-and-swap atomic per component.
+                    st.force[j] = st.force[j] + ti.Vector([-f[0], -f[1], -rj * ft])
                     if ti.static(track):
                         power_n += pn
                         power_t += pt
@@ -263,8 +265,28 @@ class Kernels:
                         n_cross += 1
             if ti.static(rec):
                 st.pressure[i] = pi
-            fi, torque, pn_w, pt_w = walls_of(i, step, omega, xi, xpi, vi, ri, fi, rec, False)
+            fi, torque, pn_w, pt_w = walls_of(i, step, omega, xi, xpi, vi, ri, fi, rec, par)
             return fi, torque, power_n + pn_w, power_t + pt_w, n_cross
+
+        @ti.func
+        def crossing(k):
+            """The crossing correction of entry k of the crossing list (a pair whose overlap
+            changed sign since the previous force evaluation), added to both grains' st.force;
+            returns its dissipation rate (erg/s)."""
+            i, j = st.cross_i[k], st.cross_j[k]
+            xi, vi, ri = pos(i), velocity(i), radius[i]
+            d = xi - pos(j)
+            dist2 = d.dot(d)
+            rsum = ri + radius[j]
+            nrm, _t, overlap, vn, _gt, meff, _rj = pair_kinematics(xi, vi, ri, mass[i], j, d,
+                                                                   dist2)
+            dp = st.x_prev[i] - st.x_prev[j]
+            overlap_prev = rsum - ti.sqrt(dp.dot(dp))
+            fn, pn = onset(overlap, overlap_prev, dist2 < rsum * rsum, True, vn, meff)
+            f = fn * nrm  # normal only: no torque
+            st.force[i] += ti.Vector([f[0], f[1], 0.0])
+            st.force[j] += ti.Vector([-f[0], -f[1], 0.0])
+            return pn
 
         @ti.func
         def clear_forces(rec: ti.template()):
@@ -287,7 +309,8 @@ class Kernels:
             power_t = 0.0
             n_cross = 0
             for i in range(n):
-                fi, torque_i, pn_i, pt_i, n_cross = grain_forces(i, step, omega, n_cross, rec)
+                fi, torque_i, pn_i, pt_i, n_cross = grain_forces(i, step, omega, n_cross, rec,
+                                                                 False)
                 st.force[i] = fi
                 torque += torque_i
                 if ti.static(track):
@@ -297,19 +320,7 @@ class Kernels:
                 # The pairs that crossed, in the order found: few per step, kept out of the
                 # loop above so its hot path stays as small as without the correction.
                 for k in range(n_cross):
-                    i, j = st.cross_i[k], st.cross_j[k]
-                    xi, vi, ri = pos(i), velocity(i), radius[i]
-                    d = xi - pos(j)
-                    dist2 = d.dot(d)
-                    rsum = ri + radius[j]
-                    nrm, _t, overlap, vn, _gt, meff, _rj = pair_kinematics(xi, vi, ri, mass[i],
-                                                                           j, d, dist2)
-                    dp = st.x_prev[i] - st.x_prev[j]
-                    overlap_prev = rsum - ti.sqrt(dp.dot(dp))
-                    fn, pn = onset(overlap, overlap_prev, dist2 < rsum * rsum, True, vn, meff)
-                    f = fn * nrm  # normal only: no torque
-                    st.force[i] += ti.Vector([f[0], f[1], 0.0])
-                    st.force[j] += ti.Vector([-f[0], -f[1], 0.0])
+                    pn = crossing(k)
                     if ti.static(track):
                         power_n += pn
             return torque, power_n, power_t
@@ -427,5 +438,6 @@ class Kernels:
             cell_of=cell_of, **build_parts,
             listed_pair=listed_pair, pair_kinematics=pair_kinematics, onset=onset,
             flag_overlap=flag_overlap, law=law, blown_up=blown_up,
-            walls_of=walls_of, record_fault=record_fault,
+            walls_of=walls_of, record_fault=record_fault, grain_forces=grain_forces,
+            crossing=crossing,
         )

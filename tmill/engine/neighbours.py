@@ -48,9 +48,14 @@ def make_neighbours(spec: Spec, st: State):
     crossings = spec.crossing_correction
 
     @ti.func
-    def permute_into_cell_order():
-        """Slot k receives the grain the counting sort put k-th (``cell_grains[k]``)."""
+    def permute_into_cell_order(enabled):
+        """Slot k receives the grain the counting sort put k-th (``cell_grains[k]``), if
+        ``enabled``. The condition is tested inside the loops so that the parallel build can
+        call this at a kernel's top level: an ``if`` around the loops would make them one
+        serial task (5 ms at N = 10⁵)."""
         for k in range(n):
+            if not enabled:
+                continue
             old = st.cell_grains[k]
             for o in ti.static(range(order)):
                 st.q_tmp[o, k] = q[o, old]
@@ -59,6 +64,8 @@ def make_neighbours(spec: Spec, st: State):
             st.x_tmp[k] = st.x_prev[old]
             st.ident_tmp[k] = st.ident[old]
         for k in range(n):
+            if not enabled:
+                continue
             for o in ti.static(range(order)):
                 q[o, k] = st.q_tmp[o, k]
             g = st.grain_tmp[k]
@@ -145,8 +152,7 @@ def make_neighbours(spec: Spec, st: State):
             st.cell_grains[st.cell_start[c] + st.cell_count[c]] = i
             st.cell_count[c] += 1
         if ti.static(sort):
-            if may_sort and st.rebuilds[None] % SORT_EVERY == 0:
-                permute_into_cell_order()
+            permute_into_cell_order(may_sort and st.rebuilds[None] % SORT_EVERY == 0)
         k = 0
         for i in range(n):
             st.nb_start[i] = k

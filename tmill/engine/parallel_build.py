@@ -34,10 +34,10 @@ class TransposedList:
         fb.dense(ti.i, spec.nb_capacity).place(self.slots)
 
 
-def make_parallel_build(spec: Spec, st: State, funcs: dict, tr: TransposedList,
+def make_parallel_build(spec: Spec, st: State, funcs: dict, tr: TransposedList | None,
                         fb: ti.FieldsBuilder):
-    """Return the ``build()`` Taichi function (grid, permutation, list, transpose) and the
-    scratch fields it placed in ``fb``."""
+    """Return the ``build()`` Taichi function (grid, permutation, list, and the transpose
+    unless ``tr`` is None) and the scratch fields it placed in ``fb``."""
     n, ncells, capacity = spec.n, spec.n_cells, spec.nb_capacity
     ncy = spec.ncy
     cell_of, partners, permute, pos = funcs["cell_of"], funcs["partners"], funcs["permute"], \
@@ -45,6 +45,7 @@ def make_parallel_build(spec: Spec, st: State, funcs: dict, tr: TransposedList,
     sort = spec.spatial_sort
     touched = funcs["touched"]
     crossings = spec.crossing_correction
+    transpose = tr is not None
     cell_id, nb_count = ti.field(ti.i32), ti.field(ti.i32)
     found = ti.field(ti.i32)  # per grain, its first SCRATCH partners
     blocks = ti.field(ti.i32)
@@ -105,8 +106,7 @@ def make_parallel_build(spec: Spec, st: State, funcs: dict, tr: TransposedList,
         for c in range(ncells):
             sort_range(st.cell_grains, st.cell_start[c], st.cell_start[c + 1])
         if ti.static(sort):
-            if may_sort and st.rebuilds[None] % SORT_EVERY == 0:
-                permute()
+            permute(may_sort and st.rebuilds[None] % SORT_EVERY == 0)
         # One search per grain: its first SCRATCH partners are kept, in list order, and
         # copied to the list once the offsets are known; a grain with more searches again.
         for i in range(n):
@@ -135,17 +135,18 @@ def make_parallel_build(spec: Spec, st: State, funcs: dict, tr: TransposedList,
                     st.fault_grain[None] = first
                 st.nb_start[n] = capacity
             st.rebuilds[None] += 1
-        for j in range(n):
-            tr.count[j] = 0
-        for s in range(st.nb_start[n]):
-            ti.atomic_add(tr.count[st.nb_list[s]], 1)
-        scan(tr.count, tr.start, n)
-        for j in range(n):
-            tr.count[j] = 0
-        for s in range(st.nb_start[n]):
-            j = st.nb_list[s]
-            tr.slots[tr.start[j] + ti.atomic_add(tr.count[j], 1)] = s
-        for j in range(n):
-            sort_range(tr.slots, tr.start[j], tr.start[j + 1])
+        if ti.static(transpose):
+            for j in range(n):
+                tr.count[j] = 0
+            for s in range(st.nb_start[n]):
+                ti.atomic_add(tr.count[st.nb_list[s]], 1)
+            scan(tr.count, tr.start, n)
+            for j in range(n):
+                tr.count[j] = 0
+            for s in range(st.nb_start[n]):
+                j = st.nb_list[s]
+                tr.slots[tr.start[j] + ti.atomic_add(tr.count[j], 1)] = s
+            for j in range(n):
+                sort_range(tr.slots, tr.start[j], tr.start[j + 1])
 
     return build, (cell_id, nb_count, found, blocks)

@@ -44,7 +44,9 @@ class Spec:
     nb_capacity: int
     guard_overlap: float
     spatial_sort: bool  # permute grains into cell order at every list build
-    parallel: bool  # the parallel step (parallel.py) instead of the serial K-step kernel
+    # The parallel step (parallel.py) instead of the serial K-step kernel, and its scheme:
+    # "" (serial), "strips" (CPU threads) or "pairs" (GPUs).
+    parallel: str
     track_dissipation: bool
 
     @property
@@ -132,6 +134,6 @@ def make_spec(scene: Scene, track_dissipation: bool = False, arch: str = "cpu") 
         nb_capacity=neighbour_capacity(scene.radius, skin, guard),
         guard_overlap=guard,
         spatial_sort=bool(scene.data["engine"]["spatial_sort"]),
-        parallel=use_parallel(scene, arch),
+        parallel=("strips" if arch == "cpu" else "pairs") if use_parallel(scene, arch) else "",
         track_dissipation=track_dissipation,
     )
