@@ -100,8 +100,10 @@ def test_parallel_energy_ledger_closes():
 
 @pytest.mark.parametrize("forced", ["strips", "pairs"])
 def test_parallel_run_is_bitwise_identical_for_any_thread_count(run_cli, tmp_path, forced):
-    # 600 grains in a 7.2 cm drum: 28 strips of cell columns (and 10 blocks of
-    # parallel.BLOCK = 64 grains), so the two threads really do compute different parts.
+    # 600 grains in a 7.2 cm drum: 28 strips of cell columns, which the two threads share out
+    # ("strips"). The "pairs" loops (600 grains, 10 blocks) are shorter than the 2 × 512
+    # iterations Taichi needs to split a loop between two CPU threads (parallel.CHUNK), so for
+    # that scheme this checks only that the thread count changes nothing else.
     outs = []
     for threads in (1, 2):
         out = tmp_path / f"t{threads}.h5"

@@ -4,13 +4,16 @@ Per step: if some grain moved more than 0.45 × skin since the last build, the p
 the Verlet list (parallel_build.py, slot for slot the serial build's result); then one kernel
 launch whose tasks run in a fixed order. Two schemes compute the forces:
 
-- **strips** (CPU threads, ``spec.parallel == "strips"``). The grid's cell columns are cut into
-  :data:`STRIPS` strips of about equal grain counts (at every build). The half list only pairs a
-  grain with grains of its own cell column or the next one, so a strip's pairs touch grains of
-  that strip and the next only: the even strips run in parallel, then the odd ones, each strip
+- **strips** (CPU threads, ``spec.parallel == "strips"``). At every build the grid's cell
+  columns are cut into :data:`STRIPS` strips of about equal grain counts. The half list pairs a
+  grain only with grains of its own cell column or the next, so a strip's pairs touch grains
+  of that strip and the next: the even strips run in parallel, then the odd ones, each strip
   serially over its grains with the serial step's own routine (``grain_forces``: a pair's force
-  computed once and added to both grains). Then (serial) the crossing corrections, strip by
-  strip; then (parallel over blocks of grains) the corrector and the next predictor.
+  computed once and added to both grains), its crossing corrections at its end. Odd strip s
+  then completes the forces of strips s and s + 1, which no other thread touches in that
+  phase, so it corrects and predicts their grains while they are in its cache. Threads take
+  the strips of a phase from an integer counter (dynamic load balance); a strip's sums do not
+  depend on which thread computed it.
 - **pairs** (GPUs, ``"pairs"``). Every listed pair's force is written to its list slot (parallel
   over grains); each grain then gathers its force in a fixed order — its own slots, the slots
   that list it as the partner (the transposed list, ascending), the drum, the walls — and is
@@ -34,17 +37,18 @@ from tmill.engine.parallel_build import TransposedList, make_parallel_build
 from tmill.engine.spec import Spec
 from tmill.engine.state import FAULT_NAN, FAULT_OVERLAP, State, fields_nbytes
 
-#: Grains per block of the corrector (and, for "pairs", the unit of the torque and dissipation
-#: partial sums). Small enough that a CPU's threads each get many blocks (Taichi hands out a
-#: parallel loop's iterations in chunks: at 256, 12 800 grains made 50 blocks and ran on one
-#: thread), large enough that the serial reduction over blocks stays negligible.
+#: Grains per block of the predictor and, for "pairs", of the corrector (the unit of the torque
+#: and dissipation partial sums): many blocks per GPU, few enough that the serial reduction over
+#: blocks stays negligible.
 BLOCK = 64
 #: Strips of cell columns ("strips" scheme; fewer where the grid has fewer columns). A fixed
 #: count, so the summation order — hence the result — does not depend on the thread count;
 #: 32 per phase keep the threads of a many-core CPU busy despite uneven strips.
 STRIPS = 64
-#: The fewest iterations of a CPU parallel loop Taichi 1.7 gives one thread (its
-#: make_cpu_multithreaded_range_for pass: one contiguous run per thread, at least this long).
+#: The fewest iterations of a CPU parallel loop Taichi 1.7 gives one thread: its
+#: make_cpu_multithreaded_range_for pass cuts the loop into one contiguous run per thread, each
+#: at least this long, so a loop of fewer iterations runs on one thread. The strip loops run
+#: jobs × CHUNK iterations, of which every CHUNK-th takes work.
 CHUNK = 512
 
 
@@ -204,6 +208,9 @@ def _strip_scheme(spec: Spec, st: State, f: dict, fb: ti.FieldsBuilder, shared: 
     cross_lo, cross_hi = ti.field(ti.i32), ti.field(ti.i32)
     fb.dense(ti.i, nstrips + 1).place(col)
     fb.dense(ti.i, nstrips).place(strip_part, cross_lo, cross_hi)
+    queue = ti.field(ti.i32)  # the next job of each phase: even strips; odd strips
+    fb.dense(ti.i, 2).place(queue)
+    jobs_a, jobs_b = (nstrips + 1) // 2, nstrips // 2 + 1
 
     @ti.func
     def strip_range(s):
@@ -273,6 +280,15 @@ def _strip_scheme(spec: Spec, st: State, f: dict, fb: ti.FieldsBuilder, shared: 
             st.force[i] = ti.Vector([0.0, 0.0, 0.0])
         return dmax
 
+    @ti.func
+    def odd_job(job, omega, step, then_predict):
+        s = 2 * job - 1
+        if s >= 0:
+            strip_forces(s, omega, step)
+            strip_part[s][3] = strip_correct(s, then_predict)
+        if s + 1 < nstrips:
+            strip_part[s + 1][3] = strip_correct(s + 1, then_predict)
+
     @ti.kernel
     def clear_forces():
         for i in range(n):
@@ -281,23 +297,24 @@ def _strip_scheme(spec: Spec, st: State, f: dict, fb: ti.FieldsBuilder, shared: 
     @ti.kernel
     def step_kernel(omega: ti.f64, step: ti.i64, then_predict: ti.i32):
         active[None] = 1 if st.fault[None] == 0 else 0
-        # Taichi 1.7 cuts a CPU parallel loop into one run of at least CHUNK consecutive
-        # iterations per thread, so a loop over the strips themselves would run on one
-        # thread: iteration h · CHUNK stands for strip h.
-        for h in range((nstrips + 1) // 2 * CHUNK):
+        # Every CHUNK-th iteration (one per CHUNK a thread is given: see CHUNK) takes jobs
+        # from the phase's counter until none is left.
+        queue[0], queue[1] = 0, 0
+        for h in range(jobs_a * CHUNK):
             if active[None] == 1 and h % CHUNK == 0:
-                strip_forces(2 * (h // CHUNK), omega, step)
+                job = ti.atomic_add(queue[0], 1)
+                while job < jobs_a:
+                    strip_forces(2 * job, omega, step)
+                    job = ti.atomic_add(queue[0], 1)
         # A grain's pairs lie in its strip and the next, so odd strip s's forces complete
         # the grains of s and s + 1, which only its thread touches now: it corrects them
-        # while they are in its cache. Iteration 0 stands for "strip −1": strip 0.
-        for h in range((nstrips // 2 + 1) * CHUNK):
+        # while they are in its cache. Job 0 stands for "strip −1": it corrects strip 0.
+        for h in range(jobs_b * CHUNK):
             if active[None] == 1 and h % CHUNK == 0:
-                s = 2 * (h // CHUNK) - 1
-                if s >= 0:
-                    strip_forces(s, omega, step)
-                    strip_part[s][3] = strip_correct(s, then_predict)
-                if s + 1 < nstrips:
-                    strip_part[s + 1][3] = strip_correct(s + 1, then_predict)
+                job = ti.atomic_add(queue[1], 1)
+                while job < jobs_b:
+                    odd_job(job, omega, step, then_predict)
+                    job = ti.atomic_add(queue[1], 1)
         ti.loop_config(serialize=True)
         for _ in range(1):
             if active[None] == 1:
