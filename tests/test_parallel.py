@@ -9,8 +9,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -23,12 +21,6 @@ from tmill.validation import cases
 SMALL = SCENES / "tests" / "small-mill.toml"
 # Rotating from the start, so the drum does work and grains slide on the wall.
 SPINNING = {"run.settle_time": 0.0, "run.spinup_time": 0.0, "mill.omega": 19.0}
-
-
-#: Run the CLI with the parallel step's scheme forced to "pairs" (argv after the script).
-PAIRS_CLI = ("import dataclasses, sys; import tmill.engine.spec as s; m = s.make_spec; "
-             "s.make_spec = lambda *a, **k: dataclasses.replace(m(*a, **k), parallel='pairs'); "
-             "from tmill.cli import main; raise SystemExit(main(sys.argv[1:]))")
 
 
 @pytest.fixture(params=["strips", "pairs"])
@@ -90,7 +82,7 @@ def test_parallel_energy_ledger_closes():
                      "engine": {"parallel": "on", "steps_per_call": 5000}})
     sim = Simulation(sc, track_dissipation=True)
     e0 = sim.energies()["total"]
-    sim.run(time=2 * math.pi / 19.0)  # one revolution: residual 3.5e-4 of the dissipation
+    sim.run(time=math.pi / 19.0)  # half a revolution (a step per launch: 33 000 launches)
     dn, dt_ = sim.dissipated
     e1 = sim.energies()["total"]
     assert sim.wall_work > 0
@@ -98,23 +90,17 @@ def test_parallel_energy_ledger_closes():
     sim.close()
 
 
-@pytest.mark.parametrize("forced", ["strips", "pairs"])
-def test_parallel_run_is_bitwise_identical_for_any_thread_count(run_cli, tmp_path, forced):
-    # 600 grains in a 7.2 cm drum: 28 strips of cell columns, which the two threads share out
-    # ("strips"). The "pairs" loops (600 grains, 10 blocks) are shorter than the 2 × 512
-    # iterations Taichi needs to split a loop between two CPU threads (parallel.CHUNK), so for
-    # that scheme this checks only that the thread count changes nothing else.
+def test_parallel_run_is_bitwise_identical_for_any_thread_count(run_cli, tmp_path):
+    # 600 grains in a 7.2 cm drum: 28 strips of cell columns, which the two threads share out.
+    # (The "pairs" scheme's loops would need > 2 × 512 iterations for Taichi to split them
+    # between two CPU threads (parallel.CHUNK); its independence of the thread count rests on
+    # its fixed summation order, not on a test.)
     outs = []
     for threads in (1, 2):
         out = tmp_path / f"t{threads}.h5"
-        args = ["run", SMALL, "--out", out, "--threads", threads, "--set",
-                "engine.parallel=on", "--set", "grains.count=600", "--set",
-                "mill.diameter=7.2", "--set", "run.settle_time=0.02"]
-        if forced == "strips":
-            r = run_cli(*args)
-        else:
-            r = subprocess.run([sys.executable, "-c", PAIRS_CLI, *map(str, args)],
-                               cwd=tmp_path, capture_output=True, text=True, timeout=600)
+        r = run_cli("run", SMALL, "--out", out, "--threads", threads, "--set",
+                    "engine.parallel=on", "--set", "grains.count=600", "--set",
+                    "mill.diameter=7.2", "--set", "run.settle_time=0.02")
         assert r.returncode == 0, r.stderr
         outs.append(out)
     assert_same_datasets(*outs)

@@ -230,6 +230,7 @@ def _strip_scheme(spec: Spec, st: State, f: dict, fb: ti.FieldsBuilder, shared: 
                     g += 1
                 col[s] = g
             col[nstrips] = ncx
+        ti.loop_config(serialize=True)  # 64 iterations: one thread anyway (see CHUNK)
         for s in range(nstrips):
             lo, hi = strip_range(s)
             slots = 0

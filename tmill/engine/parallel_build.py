@@ -46,6 +46,7 @@ def make_parallel_build(spec: Spec, st: State, funcs: dict, tr: TransposedList |
     touched = funcs["touched"]
     crossings = spec.crossing_correction
     transpose = tr is not None
+    serial_scan = spec.parallel == "strips"  # the CPU scheme
     cell_id, nb_count = ti.field(ti.i32), ti.field(ti.i32)
     found = ti.field(ti.i32)  # per grain, its first SCRATCH partners
     blocks = ti.field(ti.i32)
@@ -55,8 +56,24 @@ def make_parallel_build(spec: Spec, st: State, funcs: dict, tr: TransposedList |
 
     @ti.func
     def scan(count: ti.template(), start: ti.template(), m: ti.template()):
-        """start[k] = Σ_{l<k} count[l] for k ≤ m (``m`` a Python int)."""
+        """start[k] = Σ_{l<k} count[l] for k ≤ m (``m`` a Python int). Serial on CPUs: there
+        Taichi gives each thread at least 512 iterations of a parallel loop, so the block loops
+        (m / 1024 iterations) would run on one thread anyway, after a thread wake-up each."""
         nblocks = ti.static((m + SCAN_BLOCK - 1) // SCAN_BLOCK)
+        if ti.static(serial_scan):
+            ti.loop_config(serialize=True)
+            for _ in range(1):
+                running = 0
+                for k in range(m):
+                    start[k] = running
+                    running += count[k]
+                start[m] = running
+        else:
+            blocked_scan(count, start, m, nblocks)
+
+    @ti.func
+    def blocked_scan(count: ti.template(), start: ti.template(), m: ti.template(),
+                     nblocks: ti.template()):
         for b in range(nblocks):
             total = 0
             for k in range(b * SCAN_BLOCK, ti.min((b + 1) * SCAN_BLOCK, m)):
