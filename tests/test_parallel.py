@@ -64,9 +64,10 @@ def test_parallel_step_agrees_with_the_serial_one(scheme):
     b.close()
 
 
-def test_parallel_head_on_collision_is_exact(scheme):
+def test_parallel_head_on_collision_is_exact():
     """The crossing correction is the same in both paths: e_n to the acceptance bound at an
-    arbitrary phase."""
+    arbitrary phase. (The strips scheme, which shares crossing() with the serial step; the
+    per-pair scheme's own copy is checked against the serial step by the agreement test.)"""
     r = cases.head_on(steps_per_contact=50.6, engine={"parallel": "on"})
     assert r.restitution == pytest.approx(r.exact.restitution(), rel=1e-4)
     assert r.momentum_error < 1e-12

@@ -284,8 +284,10 @@ class Kernels:
             overlap_prev = rsum - ti.sqrt(dp.dot(dp))
             fn, pn = onset(overlap, overlap_prev, dist2 < rsum * rsum, True, vn, meff)
             f = fn * nrm  # normal only: no torque
-            st.force[i] += ti.Vector([f[0], f[1], 0.0])
-            st.force[j] += ti.Vector([-f[0], -f[1], 0.0])
+            # Plain loads and stores, as in grain_forces (the strips step calls this in a
+            # parallel loop, where += would be an atomic).
+            st.force[i] = st.force[i] + ti.Vector([f[0], f[1], 0.0])
+            st.force[j] = st.force[j] + ti.Vector([-f[0], -f[1], 0.0])
             return pn
 
         @ti.func
