@@ -31,6 +31,7 @@ class BenchResult:
     repeats: int
     steps: int
     rebuild_interval: float  # steps per Verlet-list rebuild during the measurement
+    contacts_per_grain: float  # touching pairs (grain–grain and grain–wall) per grain, at the end
     prep_seconds: float  # 0 when the prepared state came from the cache
     ns_per_particle_step: float  # median wall time / (N × steps)
     field_mb: float  # Taichi fields of the simulation (MB = 10⁶ bytes)
@@ -115,6 +116,10 @@ def run_bench(n: int, steps: int = 2000, repeats: int = 5, arch: str = "cpu",
         cpu.append(time.process_time() - c)
     rebuilds = max(sim.rebuilds - r0, 1)
     field_mb = sim.memory_bytes() / 1e6
+    # The work per grain depends on the state as much as on N: the number of contacts per grain
+    # and the rebuild interval say how hard a state is (the N = 10⁵ drum has 2.7 times as many
+    # contacts per grain as N = 800, and rebuilds 6 times as often).
+    contacts = len(sim.contacts()) / n
     sim.close()
     med = statistics.median(times)
     return BenchResult(
@@ -122,6 +127,7 @@ def run_bench(n: int, steps: int = 2000, repeats: int = 5, arch: str = "cpu",
         us_per_step_min=1e6 * min(times) / steps,
         cpu_us_per_step=1e6 * statistics.median(cpu) / steps, particle_steps_per_s=n * steps / med,
         repeats=repeats, steps=steps, rebuild_interval=steps * repeats / rebuilds,
+        contacts_per_grain=contacts,
         prep_seconds=prep_s, ns_per_particle_step=1e9 * med / (n * steps), field_mb=field_mb,
         peak_rss_mb=_peak_rss_mb(),
     )
@@ -138,14 +144,14 @@ def _peak_rss_mb() -> float:
 
 def format_table(results: list[BenchResult]) -> str:
     lines = ["      N   D (cm)   wall µs/step (median, min)   CPU µs/step   particle-steps/s"
-             "   ns/particle-step   steps/rebuild   fields MB   peak RSS MB",
+             "   ns/particle-step   steps/rebuild   contacts/grain   fields MB   peak RSS MB",
              "-------  -------  ---------------------------  ------------  ----------------"
-             "  -----------------  --------------  ----------  ------------"]
+             "  -----------------  --------------  ---------------  ----------  ------------"]
     for r in results:
         lines.append(f"{r.n:7d}  {r.diameter:7.2f}  {r.us_per_step:13.1f} {r.us_per_step_min:13.1f}"
                      f"  {r.cpu_us_per_step:12.1f}  {r.particle_steps_per_s:16.3g}"
                      f"  {r.ns_per_particle_step:17.1f}  {r.rebuild_interval:14.1f}"
-                     f"  {r.field_mb:10.1f}  {r.peak_rss_mb:12.0f}")
+                     f"  {r.contacts_per_grain:15.2f}  {r.field_mb:10.1f}  {r.peak_rss_mb:12.0f}")
     return "\n".join(lines)
 
 
