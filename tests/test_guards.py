@@ -137,7 +137,14 @@ def test_each_failure_stops_the_run_with_one_line_and_a_readable_file(run_cli, t
         assert frame.position.shape == (1, 2)
 
 
-def test_nan_in_the_state_is_caught_at_the_next_step_naming_the_grain():
+@pytest.mark.parametrize("order, component, value", [
+    (1, 0, np.nan),  # v_x
+    (1, 1, np.inf),  # v_y
+    (1, 2, np.nan),  # ω: a free grain's spin reaches no force (missed before 2026-12-15)
+    (4, 0, np.nan),  # a higher Nordsieck order
+], ids=["v_x-nan", "v_y-inf", "omega-nan", "q4-nan"])
+def test_nan_in_the_state_is_caught_at_the_next_step_naming_the_grain(order, component, value):
+    """Any non-finite Nordsieck value of a free grain stops the run at the first step."""
     from tmill.bench.accuracy import carry_state
 
     sc = load_scene({"grains": {"positions": [[0, 0], [1, 0], [2, 0]], "radii": [0.1] * 3},
@@ -146,7 +153,7 @@ def test_nan_in_the_state_is_caught_at_the_next_step_naming_the_grain():
                              "frame_interval": 1e-5}})
     sim = Simulation(sc)
     q = sim.checkpoint()["q"].copy()
-    q[1, 1, 0] = np.nan
+    q[order, 1, component] = value
     carry_state(sim, q, sc.dt)
     with pytest.raises(SimulationError) as err:
         sim.run(steps=5)

@@ -16,10 +16,11 @@ from tmill.engine.state import State
 
 
 def make_integrator(spec: Spec, st: State):
-    """Return ``(predict(i), correct(i, a) , velocity(i))`` for the scene's scheme.
+    """Return ``(predict(i), correct(i, a), velocity(i), predicted(i))`` for the scene's scheme.
 
     ``a`` is the (a_x, a_y, α) acceleration vector in cm/s² and rad/s²; ``velocity(i)`` gives
-    (v_x, v_y, ω) at the point where forces are evaluated.
+    (v_x, v_y, ω) at the point where forces are evaluated; ``predicted(i)`` is the (x, y, φ)
+    (cm, rad) that ``predict(i)`` would give, bit for bit, without changing the state.
     """
     q = st.q
     dt = spec.dt
@@ -37,6 +38,10 @@ def make_integrator(spec: Spec, st: State):
             q[2, i] = q2 + 3.0 * q3 + 6.0 * q4 + 10.0 * q5
             q[3, i] = q3 + 4.0 * q4 + 10.0 * q5
             q[4, i] = q4 + 5.0 * q5
+
+        @ti.func
+        def predicted(i):
+            return q[0, i] + q[1, i] + q[2, i] + q[3, i] + q[4, i] + q[5, i]
 
         # Plain stores, never ``+=`` on a field: in a parallel loop Taichi compiles ``+=`` to an
         # atomic (a compare-and-swap loop for f64) unless the index is the loop's own, which
@@ -59,6 +64,10 @@ def make_integrator(spec: Spec, st: State):
             q[0, i] = q[0, i] + q[1, i]  # drift
 
         @ti.func
+        def predicted(i):
+            return q[0, i] + (q[1, i] + q[2, i])
+
+        @ti.func
         def correct(i, a):
             q[2, i] = half_dt2 * a
             q[1, i] = q[1, i] + q[2, i]  # second half kick
@@ -67,4 +76,4 @@ def make_integrator(spec: Spec, st: State):
     def velocity(i):
         return q[1, i] * inv_dt
 
-    return predict, correct, velocity
+    return predict, correct, velocity, predicted

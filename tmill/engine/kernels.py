@@ -41,7 +41,7 @@ class Kernels:
         onset = make_crossing_correction(spec, law)
         crossings = spec.crossing_correction
         clamp_kinks = crossings and spec.clamp_normal
-        predict, correct, velocity = make_integrator(spec, st)
+        predict, correct, velocity, predicted = make_integrator(spec, st)
         cell_of, rebuild, displacement2, build_parts = make_neighbours(spec, st)
         touched = build_parts["touched"]
         q, radius, mass = st.q, st.radius, st.mass
@@ -341,11 +341,31 @@ class Kernels:
             return acceleration_of(i, st.force[i])
 
         @ti.func
-        def blown_up(i):
-            """Grain i's corrected state is not finite: NaN in x + y + v_x + v_y, or x + y
-            infinite (the one blow-up test of the serial and the parallel step)."""
-            x, v = q[0, i], q[1, i]
-            return ti.math.isnan(x[0] + x[1] + v[0] + v[1]) or ti.math.isinf(x[0] + x[1])
+        def moved2(p, i):
+            """Squared distance (cm²) from grain i's list-build position to ``p`` = (x, y, φ),
+            its predicted position; not finite (NaN or ∞) when the grain has blown up. This
+            is the one blow-up test of the serial and the parallel step: a NaN or infinity
+            anywhere in a grain's Nordsieck values (x, y or φ, any order) reaches its
+            predicted (x, y, φ), and the test is one comparison on the distance the list
+            criterion needs anyway (a separate NaN/Inf test of x and v cost 2.5 % of a step at
+            N = 800)."""
+            d = ti.Vector([p[0], p[1]]) - st.x_ref[i]
+            # + 0 φ: the same number unless φ is NaN or ±∞ (then NaN).
+            return d.dot(d) + 0.0 * p[2]
+
+        @ti.func
+        def correct_and_test(i, a, then_predict):
+            """Correct grain i under acceleration ``a``, predict its next step if
+            ``then_predict``, and return ``moved2`` of the (would-be) predicted position:
+            bitwise the same whether or not the prediction is stored."""
+            correct(i, a)
+            d2 = 0.0
+            if then_predict:
+                predict(i)
+                d2 = moved2(q[0, i], i)
+            else:
+                d2 = moved2(predicted(i), i)
+            return d2
 
         @ti.func
         def predict_all():
@@ -369,12 +389,10 @@ class Kernels:
             for i in range(n):
                 if ti.static(crossings):
                     st.x_prev[i] = pos(i)  # where this step's forces were evaluated
-                correct(i, acceleration(i))
-                if blown_up(i):
+                d2 = correct_and_test(i, acceleration(i), then_predict)
+                if not d2 < ti.math.inf:
                     record_fault(FAULT_NAN, step, i, 0.0)
-                if then_predict:
-                    predict(i)
-                    maxd2 = ti.max(maxd2, displacement2(i))
+                maxd2 = ti.max(maxd2, d2)
             return maxd2
 
         @ti.kernel
@@ -439,7 +457,7 @@ class Kernels:
             acceleration_of=acceleration_of, displacement2=displacement2,
             cell_of=cell_of, **build_parts,
             listed_pair=listed_pair, pair_kinematics=pair_kinematics, onset=onset,
-            flag_overlap=flag_overlap, law=law, blown_up=blown_up,
+            flag_overlap=flag_overlap, law=law, correct_and_test=correct_and_test,
             walls_of=walls_of, record_fault=record_fault, grain_forces=grain_forces,
             crossing=crossing,
         )

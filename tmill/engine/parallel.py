@@ -138,9 +138,9 @@ class ParallelKernels:
 def _shared(spec: Spec, st: State, f: dict, part, maxd2, active, nblocks: int) -> dict:
     """The Taichi functions both schemes use to correct grains and to end a step."""
     n, dt = spec.n, spec.dt
-    pos, correct, predict = f["pos"], f["correct"], f["predict"]
-    acceleration_of, displacement2 = f["acceleration_of"], f["displacement2"]
-    blown_up, record_fault = f["blown_up"], f["record_fault"]
+    pos = f["pos"]
+    acceleration_of = f["acceleration_of"]
+    correct_and_test, record_fault = f["correct_and_test"], f["record_fault"]
     crossings, track = spec.crossing_correction, spec.track_dissipation
 
     @ti.func
@@ -154,16 +154,14 @@ def _shared(spec: Spec, st: State, f: dict, part, maxd2, active, nblocks: int) -
     @ti.func
     def correct_grain(i, then_predict):
         """Correct grain i under st.force[i] (and with ``then_predict`` predict its next
-        step); returns its squared displacement since the list build (0 without)."""
+        step); returns ``moved2`` of its predicted position (the largest over all grains asks
+        for a list build only after a prediction). A blown-up grain is noted in
+        ``nan_first``."""
         if ti.static(crossings):
             st.x_prev[i] = pos(i)  # where this step's forces were evaluated
-        correct(i, acceleration_of(i, st.force[i]))
-        if blown_up(i):
+        d2 = correct_and_test(i, acceleration_of(i, st.force[i]), then_predict == 1)
+        if not d2 < ti.math.inf:
             ti.atomic_min(st.nan_first[None], i)
-        d2 = 0.0
-        if then_predict == 1:
-            predict(i)
-            d2 = displacement2(i)
         return d2
 
     @ti.func
