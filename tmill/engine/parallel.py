@@ -207,7 +207,8 @@ def _strip_scheme(spec: Spec, st: State, f: dict, fb: ti.FieldsBuilder, shared: 
     fb.dense(ti.i, nstrips + 1).place(col)
     fb.dense(ti.i, nstrips).place(strip_part, cross_lo, cross_hi)
     queue = ti.field(ti.i32)  # the next job of each phase: even strips; odd strips
-    fb.dense(ti.i, 2).place(queue)
+    done = ti.field(ti.i32)  # the jobs of each phase done
+    fb.dense(ti.i, 2).place(queue, done)
     jobs_a, jobs_b = (nstrips + 1) // 2, nstrips // 2 + 1
 
     @ti.func
@@ -293,40 +294,50 @@ def _strip_scheme(spec: Spec, st: State, f: dict, fb: ti.FieldsBuilder, shared: 
         for i in range(n):
             st.force[i] = ti.Vector([0.0, 0.0, 0.0])
 
+    @ti.func
+    def end_of_step(omega, step):
+        """The strips' sums, added in strip order, and the serial end of the step."""
+        torque, power_n, power_t, dmax = 0.0, 0.0, 0.0, 0.0
+        for s in range(nstrips):
+            p = strip_part[s]
+            torque += p[0]
+            power_n += p[1]
+            power_t += p[2]
+            dmax = ti.max(dmax, p[3])
+        finish(step, omega, torque, power_n, power_t, dmax)
+
     @ti.kernel
     def step_kernel(omega: ti.f64, step: ti.i64, then_predict: ti.i32):
         active[None] = 1 if st.fault[None] == 0 else 0
-        # Every CHUNK-th iteration (one per CHUNK a thread is given: see CHUNK) takes jobs
-        # from the phase's counter until none is left.
-        queue[0], queue[1] = 0, 0
+        queue[0], queue[1], done[0], done[1] = 0, 0, 0, 0
+        # One parallel task per step: every parallel task costs a wake-up of the worker
+        # threads (~0.1–0.2 ms on the 2-core VM). Every CHUNK-th iteration (one per CHUNK a
+        # thread is given: see CHUNK) takes even strips from their counter, waits until
+        # every even strip is done, then takes odd strips; the thread finishing the last odd
+        # strip ends the step. The wait cannot deadlock: it waits only for strips that
+        # running threads have taken, and a thread that arrives late finds the work done.
         for h in range(jobs_a * CHUNK):
             if active[None] == 1 and h % CHUNK == 0:
                 job = ti.atomic_add(queue[0], 1)
                 while job < jobs_a:
                     strip_forces(2 * job, omega, step)
+                    ti.atomic_add(done[0], 1)
                     job = ti.atomic_add(queue[0], 1)
-        # A grain's pairs lie in its strip and the next, so odd strip s's forces complete
-        # the grains of s and s + 1, which only its thread touches now: it corrects them
-        # while they are in its cache. Job 0 stands for "strip −1": it corrects strip 0.
-        for h in range(jobs_b * CHUNK):
-            if active[None] == 1 and h % CHUNK == 0:
+                # An atomic read, so that the load is not hoisted out of the loop.
+                while ti.atomic_add(done[0], 0) < jobs_a:
+                    pass
+                # A grain's pairs lie in its strip and the next, so odd strip s's forces
+                # complete the grains of s and s + 1, which only its thread touches now: it
+                # corrects them while they are in its cache. Job 0 stands for "strip −1": it
+                # corrects strip 0.
                 job = ti.atomic_add(queue[1], 1)
                 while job < jobs_b:
                     odd_job(job, omega, step, then_predict)
+                    if ti.atomic_add(done[1], 1) == jobs_b - 1:
+                        end_of_step(omega, step)
                     job = ti.atomic_add(queue[1], 1)
-        ti.loop_config(serialize=True)
-        for _ in range(1):
-            if active[None] == 1:
-                torque, power_n, power_t, dmax = 0.0, 0.0, 0.0, 0.0
-                for s in range(nstrips):
-                    p = strip_part[s]
-                    torque += p[0]
-                    power_n += p[1]
-                    power_t += p[2]
-                    dmax = ti.max(dmax, p[3])
-                finish(step, omega, torque, power_n, power_t, dmax)
 
-    return step_kernel, bounds, clear_forces, [col, strip_part, cross_lo, cross_hi]
+    return step_kernel, bounds, clear_forces, [col, strip_part, cross_lo, cross_hi, queue, done]
 
 
 def _pair_scheme(spec: Spec, st: State, f: dict, fb: ti.FieldsBuilder, shared: dict,
