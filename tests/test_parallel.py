@@ -91,6 +91,21 @@ def test_parallel_energy_ledger_closes():
     sim.close()
 
 
+def test_parallel_trajectory_does_not_depend_on_the_steps_per_call():
+    """The strips step runs the steps up to the next list build in one launch; a call's end
+    (every 7 steps here, against 3000) must cut that run without changing a bit."""
+    states = []
+    for per_call in (7, 3000):
+        sim = Simulation(load_scene(SMALL, overrides={**SPINNING, "engine.parallel": "on",
+                                                      "engine.steps_per_call": per_call}))
+        sim.run(steps=3000)
+        assert sim.spec.parallel == "strips" and sim.rebuilds > 2
+        states.append(sim.state())
+        sim.close()
+    for key in states[0]:
+        np.testing.assert_array_equal(states[0][key], states[1][key], err_msg=key)
+
+
 def test_parallel_run_is_bitwise_identical_for_any_thread_count(run_cli, tmp_path):
     # 600 grains in a 7.2 cm drum: 28 strips of cell columns, which the two threads share out.
     # (The "pairs" scheme's loops would need > 2 × 512 iterations for Taichi to split them

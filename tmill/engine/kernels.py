@@ -46,7 +46,7 @@ class Kernels:
         touched = build_parts["touched"]
         q, radius, mass = st.q, st.radius, st.mass
         guard = spec.guard_overlap
-        rebuild_d2 = (0.45 * spec.skin) ** 2
+        rebuild_d2 = spec.rebuild_d2
         valid_d2 = (0.5 * spec.skin) ** 2
         tangential, gravity = spec.tangential, spec.gravity
         has_drum, drum_r = spec.has_drum, spec.drum_radius

@@ -1,8 +1,8 @@
 """The parallel step: the same physics as kernels.py, for large N and for GPUs.
 
 Per step: if some grain moved more than 0.45 × skin since the last build, the parallel build of
-the Verlet list (parallel_build.py, slot for slot the serial build's result); then one kernel
-launch whose tasks run in a fixed order. Two schemes compute the forces:
+the Verlet list (parallel_build.py, slot for slot the serial build's result); then the step. Two
+schemes compute the forces:
 
 - **strips** (CPU threads, ``spec.parallel == "strips"``). At every build the grid's cell
   columns are cut into :data:`STRIPS` strips of about equal grain counts. The half list pairs a
@@ -12,7 +12,9 @@ launch whose tasks run in a fixed order. Two schemes compute the forces:
   computed once and added to both grains), its crossing corrections at its end. Odd strip s
   then completes the forces of strips s and s + 1, which no other thread touches in that
   phase, so it corrects and predicts their grains while they are in its cache. Threads take
-  the strips of a phase from an integer counter (dynamic load balance); a strip's sums do not
+  the strips of a phase from an integer counter (dynamic load balance) and wait on counters
+  of strips done between the phases and the steps, so one launch — one parallel task, one
+  wake-up of the threads — runs all the steps up to the next list build; a strip's sums do not
   depend on which thread computed it.
 - **pairs** (GPUs, ``"pairs"``). Every listed pair's force is written to its list slot (parallel
   over grains); each grain then gathers its force in a fixed order — its own slots, the slots
@@ -20,12 +22,13 @@ launch whose tasks run in a fixed order. Two schemes compute the forces:
   corrected and predicted (parallel over blocks of grains). Every pair is visited from both
   grains and its force stored and read back: more work, but parallel over N, not over strips.
 
-Last (serial), the strips' or blocks' sums of drum torque and dissipation are added in a fixed
-order to the run's accumulators. No float is summed in a thread-dependent order (the largest
-displacement is a per-block maximum; the build's integer atomics are sorted away; the fault
-record takes the lowest faulting slot), so either scheme is bitwise the same for any number of
-threads; neither is bitwise the serial path's (the force sums run in another order).
-Frames (``measure``) and the start-up (``initialise``) use the serial kernels.
+At a step's end, the strips' or blocks' sums of drum torque and dissipation are added in a
+fixed order to the run's accumulators (by one thread). No float is summed in a
+thread-dependent order (the largest displacement is a per-block maximum; the build's integer
+atomics are sorted away; the fault record takes the lowest faulting slot), so either scheme is
+bitwise the same for any number of threads; neither is bitwise the serial path's (the force
+sums run in another order). Frames (``measure``) and the start-up (``initialise``) use the
+serial kernels.
 """
 
 # No "from __future__ import annotations": Taichi reads kernel annotations as objects.
@@ -50,6 +53,8 @@ STRIPS = 64
 #: at least this long, so a loop of fewer iterations runs on one thread. The strip loops run
 #: jobs × CHUNK iterations, of which every CHUNK-th takes work.
 CHUNK = 512
+#: Most steps of one launch of the strips step (it returns earlier when the list needs a build).
+STEPS_PER_LAUNCH = 256
 
 
 class ParallelKernels:
@@ -85,7 +90,7 @@ class ParallelKernels:
         self._tree = fb.finalize()
         predict, displacement2 = f["predict"], f["displacement2"]
         max_of_blocks = shared["max_of_blocks"]
-        rebuild_d2 = (0.45 * spec.skin) ** 2
+        rebuild_d2 = spec.rebuild_d2
 
         @ti.kernel
         def rebuild_kernel(may_sort: ti.i32):
@@ -106,18 +111,26 @@ class ParallelKernels:
                 maxd2[None] = max_of_blocks()
 
         def advance(nsteps: int, omega: float, step0: int) -> int:
-            """``nsteps`` steps from ``step0`` at drum speed ``omega`` (rad/s), one launch per
-            step (two when the list is rebuilt); returns the steps done (fewer after a fault)."""
+            """``nsteps`` steps from ``step0`` at drum speed ``omega`` (rad/s): "strips" runs
+            the steps between two list builds in one launch, "pairs" one launch per step (a
+            build is one more); returns the steps done (fewer after a fault)."""
             st.steps_done[None] = 0
             if strips:  # each step leaves the forces zeroed for the next; frames do not
                 clear_forces()
             predict_kernel()
-            for s in range(nsteps):
+            s = 0
+            while s < nsteps:
                 if maxd2[None] > rebuild_d2:
                     if st.fault[None] != 0:
                         break  # a rebuild would re-sort the slots the fault record names
                     rebuild_kernel(1)
-                step_kernel(omega, step0 + s, 1 if s < nsteps - 1 else 0)
+                if strips:
+                    s += step_kernel(omega, step0, s, nsteps)
+                    if st.fault[None] != 0:
+                        break
+                else:
+                    step_kernel(omega, step0 + s, 1 if s < nsteps - 1 else 0)
+                    s += 1
             return int(st.steps_done[None])
 
         self.advance = advance
@@ -186,7 +199,7 @@ def _shared(spec: Spec, st: State, f: dict, part, maxd2, active, nblocks: int) -
         st.steps_done[None] += 1
 
     return dict(max_of_blocks=max_of_blocks, correct_grain=correct_grain, finish=finish,
-                part=part, active=active, nblocks=nblocks)
+                part=part, active=active, nblocks=nblocks, maxd2=maxd2)
 
 
 def _strip_scheme(spec: Spec, st: State, f: dict, fb: ti.FieldsBuilder, shared: dict):
@@ -196,7 +209,6 @@ def _strip_scheme(spec: Spec, st: State, f: dict, fb: ti.FieldsBuilder, shared: 
     nstrips = min(STRIPS, ncx)
     grain_forces, crossing = f["grain_forces"], f["crossing"]
     correct_grain, finish = shared["correct_grain"], shared["finish"]
-    active = shared["active"]
     crossings, track = spec.crossing_correction, spec.track_dissipation
     # Per strip: its first cell column (and the end); its drum torque, P_n, P_t and largest
     # squared displacement; its part of the crossing list: from cross_lo (the list slots of
@@ -206,9 +218,13 @@ def _strip_scheme(spec: Spec, st: State, f: dict, fb: ti.FieldsBuilder, shared: 
     cross_lo, cross_hi = ti.field(ti.i32), ti.field(ti.i32)
     fb.dense(ti.i, nstrips + 1).place(col)
     fb.dense(ti.i, nstrips).place(strip_part, cross_lo, cross_hi)
-    queue = ti.field(ti.i32)  # the next job of each phase: even strips; odd strips
-    done = ti.field(ti.i32)  # the jobs of each phase done
-    fb.dense(ti.i, 2).place(queue, done)
+    # Per step of a launch: even strips taken, even strips done, odd taken, odd done.
+    jobs = ti.field(ti.i32)
+    fb.dense(ti.ij, (STEPS_PER_LAUNCH, 4)).place(jobs)
+    progress, stop = ti.field(ti.i32), ti.field(ti.i32)  # steps done in this launch; last one
+    fb.place(progress, stop)
+    maxd2 = shared["maxd2"]
+    rebuild_d2 = spec.rebuild_d2
     jobs_a, jobs_b = (nstrips + 1) // 2, nstrips // 2 + 1
 
     @ti.func
@@ -306,38 +322,64 @@ def _strip_scheme(spec: Spec, st: State, f: dict, fb: ti.FieldsBuilder, shared: 
             dmax = ti.max(dmax, p[3])
         finish(step, omega, torque, power_n, power_t, dmax)
 
-    @ti.kernel
-    def step_kernel(omega: ti.f64, step: ti.i64, then_predict: ti.i32):
-        active[None] = 1 if st.fault[None] == 0 else 0
-        queue[0], queue[1], done[0], done[1] = 0, 0, 0, 0
-        # One parallel task per step: every parallel task costs a wake-up of the worker
-        # threads (~0.1–0.2 ms on the 2-core VM). Every CHUNK-th iteration (one per CHUNK a
-        # thread is given: see CHUNK) takes even strips from their counter, waits until
-        # every even strip is done, then takes odd strips; the thread finishing the last odd
-        # strip ends the step. The wait cannot deadlock: it waits only for strips that
-        # running threads have taken, and a thread that arrives late finds the work done.
-        for h in range(jobs_a * CHUNK):
-            if active[None] == 1 and h % CHUNK == 0:
-                job = ti.atomic_add(queue[0], 1)
-                while job < jobs_a:
-                    strip_forces(2 * job, omega, step)
-                    ti.atomic_add(done[0], 1)
-                    job = ti.atomic_add(queue[0], 1)
-                # An atomic read, so that the load is not hoisted out of the loop.
-                while ti.atomic_add(done[0], 0) < jobs_a:
-                    pass
-                # A grain's pairs lie in its strip and the next, so odd strip s's forces
-                # complete the grains of s and s + 1, which only its thread touches now: it
-                # corrects them while they are in its cache. Job 0 stands for "strip −1": it
-                # corrects strip 0.
-                job = ti.atomic_add(queue[1], 1)
-                while job < jobs_b:
-                    odd_job(job, omega, step, then_predict)
-                    if ti.atomic_add(done[1], 1) == jobs_b - 1:
-                        end_of_step(omega, step)
-                    job = ti.atomic_add(queue[1], 1)
+    @ti.func
+    def read(counter: ti.template(), k, c):
+        """An atomic read: a plain load in a wait loop could be hoisted out of it."""
+        return ti.atomic_add(counter[k, c], 0)
 
-    return step_kernel, bounds, clear_forces, [col, strip_part, cross_lo, cross_hi, queue, done]
+    @ti.kernel
+    def steps_kernel(omega: ti.f64, step0: ti.i64, s0: ti.i32, nsteps: ti.i32) -> ti.i32:
+        """Steps s0, s0 + 1, … (numbered from ``step0``) of a call of ``nsteps``, until the
+        list needs a build, a fault, :data:`STEPS_PER_LAUNCH` steps or the call's end;
+        returns the steps done. One parallel task: every parallel task costs a wake-up of
+        the worker threads (~0.1–0.2 ms on the 2-core VM)."""
+        ti.loop_config(serialize=True)
+        for k in range(STEPS_PER_LAUNCH):
+            for c in ti.static(range(4)):
+                jobs[k, c] = 0
+        progress[None] = 0
+        stop[None] = 1 if st.fault[None] != 0 else 0
+        kmax = ti.min(nsteps - s0, STEPS_PER_LAUNCH)
+        # Every CHUNK-th iteration (one per CHUNK a thread is given: see CHUNK) joins the
+        # step in progress: it takes even strips from the step's counter, waits until every
+        # even strip is done, takes odd strips; the thread finishing the last odd strip ends
+        # the step and decides whether the next one runs in this launch. The waits cannot
+        # deadlock: they wait only for strips that running threads have taken, and a thread
+        # that arrives late finds the work of the steps before it done.
+        for h in range(jobs_a * CHUNK):
+            if h % CHUNK == 0:
+                k = ti.atomic_add(progress[None], 0)
+                while k < kmax and ti.atomic_add(stop[None], 0) == 0:
+                    s = s0 + k
+                    step = step0 + s
+                    then_predict = 1 if s < nsteps - 1 else 0
+                    job = ti.atomic_add(jobs[k, 0], 1)
+                    while job < jobs_a:
+                        strip_forces(2 * job, omega, step)
+                        ti.atomic_add(jobs[k, 1], 1)
+                        job = ti.atomic_add(jobs[k, 0], 1)
+                    while read(jobs, k, 1) < jobs_a:
+                        pass
+                    # A grain's pairs lie in its strip and the next, so odd strip s's forces
+                    # complete the grains of s and s + 1, which only its thread touches now:
+                    # it corrects them while they are in its cache. Job 0 stands for
+                    # "strip −1": it corrects strip 0.
+                    job = ti.atomic_add(jobs[k, 2], 1)
+                    while job < jobs_b:
+                        odd_job(job, omega, step, then_predict)
+                        if ti.atomic_add(jobs[k, 3], 1) == jobs_b - 1:
+                            end_of_step(omega, step)
+                            if st.fault[None] != 0 or maxd2[None] > rebuild_d2:
+                                stop[None] = 1
+                            ti.atomic_add(progress[None], 1)  # after stop: others read both
+                        job = ti.atomic_add(jobs[k, 2], 1)
+                    while ti.atomic_add(progress[None], 0) <= k:
+                        pass
+                    k = ti.atomic_add(progress[None], 0)
+        return progress[None]
+
+    return steps_kernel, bounds, clear_forces, [col, strip_part, cross_lo, cross_hi, jobs,
+                                                 progress, stop]
 
 
 def _pair_scheme(spec: Spec, st: State, f: dict, fb: ti.FieldsBuilder, shared: dict,

@@ -54,6 +54,13 @@ class Spec:
         return self.drum_radius > 0.0
 
     @property
+    def rebuild_d2(self) -> float:
+        """Squared displacement (cm²) since the last list build beyond which the list is
+        rebuilt before the next force evaluation: (0.45 × skin)², a margin below the skin/2
+        up to which the list stays exact."""
+        return (0.45 * self.skin) ** 2
+
+    @property
     def n_cells(self) -> int:
         return self.ncx * self.ncy
 
