@@ -32,7 +32,7 @@ from tmill.frame import DRUM, WALL_BASE
 class Kernels:
     """Compiled entry points: ``advance(K, Ω, step0) -> steps done``, ``measure(Ω, step)``,
     ``rebuild(keep_slots=False)``, ``initialise(Ω)`` (the first, third and fourth share one
-    kernel)."""
+    kernel) and ``read_contacts(m, i, j, F_N, F_T)`` (the records ``measure`` wrote)."""
 
     def __init__(self, spec: Spec, st: State) -> None:
         n = spec.n
@@ -447,7 +447,19 @@ class Kernels:
                         record_fault(FAULT_LIST, step, i, 0.0)
                 forces(step, omega, True)
 
+        @ti.kernel
+        def read_contacts(m: ti.i32, ci: ti.types.ndarray(), cj: ti.types.ndarray(),
+                          fn: ti.types.ndarray(), ft: ti.types.ndarray()):
+            """The first ``m`` contact records into (m,) arrays: reading whole fields would
+            copy their capacity (7.3 million records, 175 MB, at N = 10⁵) at every frame."""
+            for k in range(m):
+                ci[k] = st.c_i[k]
+                cj[k] = st.c_j[k]
+                fn[k] = st.c_fn[k]
+                ft[k] = st.c_ft[k]
+
         self.advance = lambda nsteps, omega, step0: run(0, nsteps, omega, step0)
+        self.read_contacts = read_contacts
         self.initialise = lambda omega: run(1, 0, omega, 0)
         self.rebuild = lambda keep_slots=False: run(3 if keep_slots else 2, 0, 0.0, 0)
         self.measure = measure

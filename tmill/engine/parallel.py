@@ -135,6 +135,7 @@ class ParallelKernels:
 
         self.advance = advance
         self.measure = serial.measure
+        self.read_contacts = serial.read_contacts
         self.rebuild = lambda keep_slots=False: rebuild_kernel(0 if keep_slots else 1)
         self.initialise = serial.initialise
 

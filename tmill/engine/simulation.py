@@ -220,15 +220,17 @@ class Simulation:
         by (i, j) — an order that does not depend on how the engine stores the grains."""
         self._measure()
         m = int(self._st.n_contacts[None])
-        st = self._st
         slots = self._slots()
-        a, b = slots[st.c_i.to_numpy()[:m]], st.c_j.to_numpy()[:m]
+        ci, b = np.empty(m, np.int32), np.empty(m, np.int32)
+        fn, ft = np.empty(m, np.float64), np.empty(m, np.float64)
+        if m:
+            self._k.read_contacts(m, ci, b, fn, ft)
+        a = slots[ci]
         wall = b < 0
         b = np.where(wall, b, slots[np.maximum(b, 0)])
         i, j = np.where(wall, a, np.minimum(a, b)), np.where(wall, b, np.maximum(a, b))
         order = np.lexsort((j, i))
-        return Contacts(i[order], j[order], st.c_fn.to_numpy()[:m][order],
-                        st.c_ft.to_numpy()[:m][order])
+        return Contacts(i[order], j[order], fn[order], ft[order])
 
     def frame(self) -> Frame:
         """Everything recorded for a frame, at the current state."""
