@@ -201,7 +201,7 @@ SECTIONS: dict[str, list[Key]] = {
             "the serial one; auto: parallel on GPUs and from engine.parallel_min_n grains on",
             choices=("auto", "on", "off"),
         ),
-        Key("parallel_min_n", "int", 50_000, "", "auto switches to the parallel step from here",
+        Key("parallel_min_n", "int", 10_000, "", "auto switches to the parallel step from here",
             lo=1),
         Key(
             "spatial_sort",
