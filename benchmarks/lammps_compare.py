@@ -1,7 +1,8 @@
 """tmill against LAMMPS on the paper's drum: µs/step side by side, and a physics cross-check.
 
     python benchmarks/lammps_compare.py [--sizes 800,12800] [--steps 2000] [--repeats 5]
-                                        [--threads 1] [--skin auto|CM] [--no-physics] [--json F]
+                                        [--threads 1] [--tmill-step auto|serial|parallel]
+                                        [--skin auto|CM] [--no-physics] [--json F]
 
 For each N (drum scaled to equal fill, as ``tmill bench``) tmill prepares the steady rotating state
 (Ω = 10 rad/s, dt = 5 µs, disc masses; cached like ``tmill bench``), exports that exact state with
@@ -23,7 +24,8 @@ code (``tmill.bench.lammps.observables``) from each code's states — and (3) th
 of two discs. Agreement is statistical: the integrators differ (Gear 5 against velocity Verlet).
 
 LAMMPS must be installed (Debian: ``apt-get install lammps``); this script installs nothing.
-LAMMPS runs on one core (OMP_NUM_THREADS=1, no mpirun); tmill with ``--threads`` (default 1).
+LAMMPS runs on one core (OMP_NUM_THREADS=1, no mpirun); tmill with ``--threads`` (default 1) and
+``--tmill-step`` (default: the serial step on one thread, the scene's choice otherwise).
 """
 
 from __future__ import annotations
@@ -74,13 +76,27 @@ def git_commit() -> str:
 # ------------------------------------------------------------------------------------------------
 
 
-def prepared(n: int, arch: str, threads: int | None):
-    """(Simulation at the steady rotating state, its checkpoint, preparation seconds)."""
+def prepared(n: int, arch: str, threads: int | None, step: str = "auto"):
+    """(Simulation at the steady rotating state, its checkpoint, preparation seconds).
+
+    ``step``: "auto" (the scene's default path), "serial" or "parallel" — the same state,
+    restored into a simulation that takes the other path (the checkpoint's scene digest, which
+    covers ``engine.parallel``, re-keyed: the state does not depend on it)."""
     from tmill.bench import speed
+    from tmill.engine.simulation import Simulation, scene_digest
+    from tmill.scene import load_scene
 
     sim, prep = speed.prepared(n, arch, threads,
                                log=lambda msg: print("  " + msg, file=sys.stderr, flush=True))
-    return sim, sim.checkpoint(), prep
+    ckpt = sim.checkpoint()
+    want = {"serial": False, "parallel": True}.get(step)
+    if want is not None and bool(sim.spec.parallel) != want:
+        scene = load_scene(sim.scene.data, overrides={"engine.parallel": "on" if want else "off"})
+        sim.close()
+        sim = Simulation(scene, arch=arch, threads=threads)
+        ckpt = {**ckpt, "digest": scene_digest(scene)}
+        sim.restore(ckpt)
+    return sim, ckpt, prep
 
 
 def time_tmill(sim, ckpt, steps: int) -> float:
@@ -130,7 +146,7 @@ def tune_skin(sim, lmp: str, work: Path, steps: int) -> tuple[float, list[tuple[
 
 
 def speed(n: int, args, lmp: str, work: Path) -> dict:
-    sim, ckpt, prep = prepared(n, args.arch, args.threads)
+    sim, ckpt, prep = prepared(n, args.arch, args.threads, args.tmill_step)
     steps, rep = args.steps, args.repeats
     tune_steps = max(200, steps // 4)
     if args.skin == "auto":
@@ -160,7 +176,7 @@ def speed(n: int, args, lmp: str, work: Path) -> dict:
         "lammps_us_per_step": us(t_lx), "lammps_us_min": 1e6 * min(t_lx) / steps,
         "ratio_median": statistics.median(ratios), "ratio_min": min(ratios),
         "ratio_max": max(ratios), "lammps_skin": skin, "skin_scan": scan,
-        "tmill_prep_seconds": prep,
+        "tmill_prep_seconds": prep, "tmill_step": sim.spec.parallel or "serial",
         "tmill_samples_s": t_tm, "lammps_samples_s": t_lx,
     }
     if t_st:
@@ -291,12 +307,13 @@ def head_on(lmp: str, where: Path, steps: int = 100, arch: str = "cpu", threads:
 def print_speed(results: list[dict], header: str) -> None:
     print(header)
     print("     N   D (cm)   tmill µs/step (med, min)   LAMMPS µs/step (med, min)   "
-          "LAMMPS/tmill (median, range)   LAMMPS skin")
+          "LAMMPS/tmill (median, range)   LAMMPS skin   tmill step")
     for r in results:
         line = (f"{r['n']:6d}  {r['diameter']:7.2f}   {r['tmill_us_per_step']:10.1f} "
                 f"{r['tmill_us_min']:10.1f}     {r['lammps_us_per_step']:10.1f} "
                 f"{r['lammps_us_min']:10.1f}     {r['ratio_median']:8.2f}× "
-                f"({r['ratio_min']:.2f}–{r['ratio_max']:.2f})       {r['lammps_skin']:.4g} cm")
+                f"({r['ratio_min']:.2f}–{r['ratio_max']:.2f})       {r['lammps_skin']:.4g} cm"
+                f"   {r['tmill_step']}")
         print(line)
         if "lammps_static_wall_us_per_step" in r:
             print(f"        LAMMPS with a static zcylinder wall (not the same physics): "
@@ -341,6 +358,9 @@ def main() -> int:
     ap.add_argument("--arch", default="cpu")
     ap.add_argument("--threads", type=int, default=1,
                     help="tmill CPU threads (default 1, the same one core LAMMPS gets)")
+    ap.add_argument("--tmill-step", choices=("auto", "serial", "parallel"), default=None,
+                    help="tmill's step: the scene default (auto), or forced; default serial with "
+                         "--threads 1 (the parallel step is for several threads), else auto")
     ap.add_argument("--skin", default="auto", help="LAMMPS neighbour skin in cm, or 'auto' (scan)")
     ap.add_argument("--reference-static-wall", action="store_true",
                     help="also time LAMMPS with a static zcylinder wall (lower bound)")
@@ -352,6 +372,8 @@ def main() -> int:
     ap.add_argument("--keep", metavar="DIR", help="keep the LAMMPS decks and logs in DIR")
     ap.add_argument("--json", metavar="FILE", help="also write all results as JSON")
     args = ap.parse_args()
+    if args.tmill_step is None:
+        args.tmill_step = "serial" if args.threads == 1 else "auto"
     lmp = lx.find_lmp()
     if lmp is None:
         print(f"lammps_compare: {lx.INSTALL_HINT}", file=sys.stderr)
@@ -365,7 +387,8 @@ def main() -> int:
     when = datetime.datetime.now().astimezone().strftime("%Y-%m-%d %H:%M %Z")
     header = (f"tmill vs LAMMPS — paper drum, Ω = 10 rad/s, dt = 5 µs, {args.steps} steps × "
               f"{args.repeats} interleaved repeats\n{when}; {machine()}\n"
-              f"tmill {git_commit()} (arch {args.arch}, threads {args.threads}); "
+              f"tmill {git_commit()} (arch {args.arch}, threads {args.threads}, step "
+              f"{args.tmill_step}); "
               f"{info['version']} ({lmp}, 1 core)")
     out: dict = {"date": when, "machine": machine(), "lammps": info["version"],
                  "tmill_commit": git_commit(), "args": vars(args)}
