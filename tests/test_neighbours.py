@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from tmill.engine.simulation import Simulation
+from tmill.frame import DRUM
 from tmill.neighbours_np import pairs_within
 from tmill.scene import load_scene
 
@@ -31,6 +32,11 @@ def check(sim: Simulation) -> None:
     # The numpy cell search (used for validation and analysis) agrees as well.
     i, j, _d = pairs_within(built_at, rad, sim.spec.skin)
     assert set(zip(i.tolist(), j.tolist(), strict=True)) == listed
+    # Drum contacts: exactly the grains overlapping the wall, though grains the last build
+    # found far from it skip the test (near_drum).
+    if sim.spec.has_drum:
+        on_wall = np.hypot(pos[:, 0], pos[:, 1]) + rad > sim.spec.drum_radius
+        assert set(c.i[c.j == DRUM].tolist()) == set(np.nonzero(on_wall)[0].tolist())
 
 
 def test_random_grains_in_a_drum_list_equals_brute_force():
@@ -41,6 +47,7 @@ def test_random_grains_in_a_drum_list_equals_brute_force():
     sim.run(steps=3000)  # grains fall: the list is rebuilt several times
     assert sim.rebuilds > 1
     check(sim)
+    assert (sim.contacts().j == DRUM).any()  # the drum check above was not vacuous
     sim.close()
 
 

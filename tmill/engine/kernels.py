@@ -162,32 +162,37 @@ class Kernels:
             power_n = 0.0
             power_t = 0.0
             if ti.static(has_drum):
-                r2 = xi.dot(xi)
-                reach2 = (drum_r - ri) ** 2
-                touching = r2 > reach2
-                was = touching
-                if ti.static(crossings and not rec):
-                    was = xpi.dot(xpi) > reach2
-                # Only grains touching the wall (now or at the last evaluation) pay for
-                # the square root.
-                if touching or was:
-                    r = ti.sqrt(r2)
-                    overlap = ri + r - drum_r
-                    overlap_prev = overlap
-                    if touching != was or ti.static(clamp_kinks):
-                        overlap_prev = ri + ti.sqrt(xpi.dot(xpi)) - drum_r
-                    nrm = ti.Vector([0.0, 1.0])
-                    if r > tiny * drum_r:
-                        nrm = -xi / r
-                    p = -drum_r * nrm  # contact point on the wall
-                    wall_v = omega * ti.Vector([-p[1], p[0]])
-                    fw, ft, pn, pt = wall_contact(i, step, overlap, overlap_prev, ri, vi, nrm,
-                                                  wall_v, DRUM, rec, par)
-                    fi += fw
-                    torque += -drum_r * ft
-                    if ti.static(track):
-                        power_n += pn
-                        power_t += pt
+                # Grains far from the drum until the next list build skip its test
+                # (neighbours.py: near_drum).
+                if st.near_drum[i] != 0:
+                    r2 = xi.dot(xi)
+                    reach2 = (drum_r - ri) ** 2
+                    touching = r2 > reach2
+                    was = touching
+                    xp = xi
+                    if ti.static(crossings and not rec):
+                        xp = st.x_prev[i]
+                        was = xp.dot(xp) > reach2
+                    # Only grains touching the wall (now or at the last evaluation) pay for
+                    # the square root.
+                    if touching or was:
+                        r = ti.sqrt(r2)
+                        overlap = ri + r - drum_r
+                        overlap_prev = overlap
+                        if touching != was or ti.static(clamp_kinks):
+                            overlap_prev = ri + ti.sqrt(xp.dot(xp)) - drum_r
+                        nrm = ti.Vector([0.0, 1.0])
+                        if r > tiny * drum_r:
+                            nrm = -xi / r
+                        p = -drum_r * nrm  # contact point on the wall
+                        wall_v = omega * ti.Vector([-p[1], p[0]])
+                        fw, ft, pn, pt = wall_contact(i, step, overlap, overlap_prev, ri, vi, nrm,
+                                                      wall_v, DRUM, rec, par)
+                        fi += fw
+                        torque += -drum_r * ft
+                        if ti.static(track):
+                            power_n += pn
+                            power_t += pt
             for w in ti.static(range(len(walls))):
                 px, py, nx, ny = ti.static(walls[w])
                 nrm = ti.Vector([nx, ny])
@@ -217,8 +222,8 @@ class Kernels:
             the new ``n_cross``. ``par``: see ``flag_overlap``."""
             xi = pos(i)
             xpi = xi
-            if ti.static(crossings and not rec):
-                xpi = st.x_prev[i]
+            if ti.static(crossings and not rec and (clamp_kinks or len(walls) > 0)):
+                xpi = st.x_prev[i]  # (the drum reads it only for grains near it)
             vi = velocity(i)
             ri = radius[i]
             mi = mass[i]

@@ -44,6 +44,7 @@ def make_neighbours(spec: Spec, st: State):
     order = st.order
     sort = spec.spatial_sort
     crossings = spec.crossing_correction
+    drum_r = spec.drum_radius
 
     @ti.func
     def permute_into_cell_order(enabled):
@@ -90,6 +91,23 @@ def make_neighbours(spec: Spec, st: State):
         dp = st.x_prev[i] - st.x_prev[j]
         rsum = radius[i] + radius[j]
         return ti.cast(1 if dp.dot(dp) < rsum * rsum else 0, ti.i8)
+
+    @ti.func
+    def near_drum(i):
+        """1 if grain i may touch the drum, now or at the last force evaluation, before the
+        next list build, else 0. Until then it stays within skin/2 of ``x_ref`` (the rebuild
+        rule; frames check it), and ``x_prev`` is either within skin/2 of ``x_ref`` too or,
+        at the first step after this build, the position tested here; the margin covers the
+        rounding of the squares. A grain flagged 0 would find no drum contact: skipping its
+        test changes nothing, to the bit."""
+        reach = drum_r - radius[i]
+        far = reach > 0.0
+        if far:
+            x = st.x_ref[i]
+            xp = st.x_prev[i]
+            lim = reach - 0.5 * skin - 1e-9 * drum_r
+            far = lim > 0.0 and x.dot(x) < lim * lim and xp.dot(xp) < (reach - 1e-9 * drum_r) ** 2
+        return ti.cast(0 if far else 1, ti.i8)
 
     @ti.func
     def partners(i, k0, write: ti.template(), out: ti.template(), limit,
@@ -164,6 +182,8 @@ def make_neighbours(spec: Spec, st: State):
         for i in range(n):
             st.nb_start[i] = k
             k += partners(i, k, True, st.nb_list, capacity, True)
+            if ti.static(spec.has_drum):
+                st.near_drum[i] = near_drum(i)
         st.nb_start[n] = ti.min(k, capacity)
         st.rebuilds[None] += 1
 
@@ -173,4 +193,5 @@ def make_neighbours(spec: Spec, st: State):
         return d.dot(d)
 
     return cell_of, rebuild, displacement2, {"partners": partners, "touched": touched,
+                                             "near_drum": near_drum,
                                              "permute": permute_into_cell_order}

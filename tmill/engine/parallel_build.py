@@ -43,7 +43,7 @@ def make_parallel_build(spec: Spec, st: State, funcs: dict, tr: TransposedList |
     cell_of, partners, permute, pos = funcs["cell_of"], funcs["partners"], funcs["permute"], \
         funcs["pos"]
     sort = spec.spatial_sort
-    touched = funcs["touched"]
+    touched, near_drum = funcs["touched"], funcs["near_drum"]
     crossings = spec.crossing_correction
     transpose = tr is not None
     serial_scan = spec.parallel == "strips"  # the CPU scheme
@@ -140,6 +140,8 @@ def make_parallel_build(spec: Spec, st: State, funcs: dict, tr: TransposedList |
                             st.nb_touch[k0 + k] = touched(i, j)
                 else:
                     partners(i, k0, True, st.nb_list, capacity, True)
+            if ti.static(spec.has_drum):
+                st.near_drum[i] = near_drum(i)
         ti.loop_config(serialize=True)
         for _ in range(1):
             if st.nb_start[n] > capacity:

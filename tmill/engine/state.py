@@ -55,6 +55,10 @@ class State:
         self.force = place(ti.Vector.field(3, f64), n)  # (F_x, F_y, torque) dyn, dyn cm
         self.x_ref = place(ti.Vector.field(2, f64), n)  # positions at the last list build
         self.x_prev = place(ti.Vector.field(2, f64), n)  # positions of the last force evaluation
+        if spec.has_drum:
+            # Per grain: can it touch the drum before the next list build? Set by every build
+            # (neighbours.py): the other grains skip the drum test.
+            self.near_drum = place(ti.field(ti.i8), n)
         self.nb_start = place(ti.field(i32), n + 1)
         self.nb_list = place(ti.field(i32), spec.nb_capacity)
         if spec.crossing_correction:
