@@ -174,7 +174,7 @@ SECTIONS: dict[str, list[Key]] = {
             "float",
             None,
             "cm",
-            "Verlet-list skin; default 0.8 × smallest radius",
+            "Verlet-list skin; default 1.6 × smallest radius",
             lo=0.0,
             lo_open=True,
         ),
@@ -298,7 +298,9 @@ class Scene:
     @property
     def skin(self) -> float:
         s = self.data["engine"]["skin"]
-        return float(s) if s is not None else 0.8 * float(self.radius.min())
+        # 1.6 R_min: a build every 103 steps instead of 53 at N = 800 (0.98 of the time), 47
+        # instead of 24 at 12 800 (0.97) and 17 instead of 9 at 10⁵ (0.94); docs/model.md.
+        return float(s) if s is not None else 1.6 * float(self.radius.min())
 
     @property
     def uses_rotation(self) -> bool:
