@@ -20,7 +20,7 @@ def make_integrator(spec: Spec, st: State):
 
     ``a`` is the (a_x, a_y, α) acceleration vector in cm/s² and rad/s²; ``velocity(i)`` gives
     (v_x, v_y, ω) at the point where forces are evaluated; ``predicted(i)`` is the (x, y, φ)
-    (cm, rad) that ``predict(i)`` would give, bit for bit, without changing the state.
+    (cm, rad) that ``predict(i)`` stores (it computes it so), without changing the state.
     """
     q = st.q
     dt = spec.dt
@@ -31,17 +31,18 @@ def make_integrator(spec: Spec, st: State):
         c0, c1, c2, c3, c4, c5 = spec.gear_c
 
         @ti.func
+        def predicted(i):
+            return q[0, i] + q[1, i] + q[2, i] + q[3, i] + q[4, i] + q[5, i]
+
+        @ti.func
         def predict(i):
-            q0, q1, q2, q3, q4, q5 = q[0, i], q[1, i], q[2, i], q[3, i], q[4, i], q[5, i]
-            q[0, i] = q0 + q1 + q2 + q3 + q4 + q5
+            x = predicted(i)
+            q1, q2, q3, q4, q5 = q[1, i], q[2, i], q[3, i], q[4, i], q[5, i]
+            q[0, i] = x
             q[1, i] = q1 + 2.0 * q2 + 3.0 * q3 + 4.0 * q4 + 5.0 * q5
             q[2, i] = q2 + 3.0 * q3 + 6.0 * q4 + 10.0 * q5
             q[3, i] = q3 + 4.0 * q4 + 10.0 * q5
             q[4, i] = q4 + 5.0 * q5
-
-        @ti.func
-        def predicted(i):
-            return q[0, i] + q[1, i] + q[2, i] + q[3, i] + q[4, i] + q[5, i]
 
         # Plain stores, never ``+=`` on a field: in a parallel loop Taichi compiles ``+=`` to an
         # atomic (a compare-and-swap loop for f64) unless the index is the loop's own, which
@@ -59,13 +60,14 @@ def make_integrator(spec: Spec, st: State):
     else:
 
         @ti.func
-        def predict(i):
-            q[1, i] = q[1, i] + q[2, i]  # half kick with the old acceleration
-            q[0, i] = q[0, i] + q[1, i]  # drift
+        def predicted(i):
+            return q[0, i] + (q[1, i] + q[2, i])  # drift with the half-kicked velocity
 
         @ti.func
-        def predicted(i):
-            return q[0, i] + (q[1, i] + q[2, i])
+        def predict(i):
+            x = predicted(i)
+            q[1, i] = q[1, i] + q[2, i]  # half kick with the old acceleration
+            q[0, i] = x
 
         @ti.func
         def correct(i, a):

@@ -151,6 +151,44 @@ class Kernels:
             return ti.Vector([f[0], f[1], -ri * ft]), ft, pn, pt
 
         @ti.func
+        def drum_of(i, step, omega, xi, vi, ri, fi, rec: ti.template(), par: ti.template()):
+            """Grain i (at ``xi``, velocity ``vi``, radius ``ri``; as in ``walls_of``) against
+            the drum: its force added to ``fi``; returns ``fi``, the drum torque on the grain
+            (dyn cm) and the dissipation rates (erg/s)."""
+            torque = 0.0
+            power_n = 0.0
+            power_t = 0.0
+            r2 = xi.dot(xi)
+            reach2 = (drum_r - ri) ** 2
+            touching = r2 > reach2
+            was = touching
+            xp = xi
+            if ti.static(crossings and not rec):
+                xp = st.x_prev[i]
+                was = xp.dot(xp) > reach2
+            # Only grains touching the wall (now or at the last evaluation) pay for the square
+            # root.
+            if touching or was:
+                r = ti.sqrt(r2)
+                overlap = ri + r - drum_r
+                overlap_prev = overlap
+                if touching != was or ti.static(clamp_kinks):
+                    overlap_prev = ri + ti.sqrt(xp.dot(xp)) - drum_r
+                nrm = ti.Vector([0.0, 1.0])
+                if r > tiny * drum_r:
+                    nrm = -xi / r
+                p = -drum_r * nrm  # contact point on the wall
+                wall_v = omega * ti.Vector([-p[1], p[0]])
+                fw, ft, pn, pt = wall_contact(i, step, overlap, overlap_prev, ri, vi, nrm, wall_v,
+                                              DRUM, rec, par)
+                fi += fw
+                torque += -drum_r * ft
+                if ti.static(track):
+                    power_n += pn
+                    power_t += pt
+            return fi, torque, power_n, power_t
+
+        @ti.func
         def walls_of(i, step, omega, xi, xpi, vi, ri, fi, rec: ti.template(),
                      par: ti.template()):
             """Grain i (position ``xi`` now and ``xpi`` at the last evaluation, cm; velocity
@@ -165,34 +203,8 @@ class Kernels:
                 # Grains far from the drum until the next list build skip its test
                 # (neighbours.py: near_drum).
                 if st.near_drum[i] != 0:
-                    r2 = xi.dot(xi)
-                    reach2 = (drum_r - ri) ** 2
-                    touching = r2 > reach2
-                    was = touching
-                    xp = xi
-                    if ti.static(crossings and not rec):
-                        xp = st.x_prev[i]
-                        was = xp.dot(xp) > reach2
-                    # Only grains touching the wall (now or at the last evaluation) pay for
-                    # the square root.
-                    if touching or was:
-                        r = ti.sqrt(r2)
-                        overlap = ri + r - drum_r
-                        overlap_prev = overlap
-                        if touching != was or ti.static(clamp_kinks):
-                            overlap_prev = ri + ti.sqrt(xp.dot(xp)) - drum_r
-                        nrm = ti.Vector([0.0, 1.0])
-                        if r > tiny * drum_r:
-                            nrm = -xi / r
-                        p = -drum_r * nrm  # contact point on the wall
-                        wall_v = omega * ti.Vector([-p[1], p[0]])
-                        fw, ft, pn, pt = wall_contact(i, step, overlap, overlap_prev, ri, vi, nrm,
-                                                      wall_v, DRUM, rec, par)
-                        fi += fw
-                        torque += -drum_r * ft
-                        if ti.static(track):
-                            power_n += pn
-                            power_t += pt
+                    fi, torque, power_n, power_t = drum_of(i, step, omega, xi, vi, ri, fi, rec,
+                                                           par)
             for w in ti.static(range(len(walls))):
                 px, py, nx, ny = ti.static(walls[w])
                 nrm = ti.Vector([nx, ny])
