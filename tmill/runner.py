@@ -13,31 +13,22 @@ import dataclasses
 import fcntl
 import os
 import signal
-import sys
 import threading
 import time as _time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
 from tmill import __version__
 from tmill.engine.triggers import At, Every
-from tmill.errors import OutputError, RunFileError, SimulationError
+from tmill.errors import OutputError, RunFileError
 from tmill.frame import Frame
+from tmill.io.checkpoint import checkpoint_path, load_checkpoint, save_checkpoint
 from tmill.io.runfile import RunMeta, RunWriter, check_writable
+from tmill.progress import Progress
 from tmill.scene import Scene, load_scene
-
-
-def checkpoint_path(out: Path) -> Path:
-    return out.with_name(out.name + ".ckpt")
-
-
-def stored_scene(scene: Scene) -> dict[str, Any]:
-    """The resolved scene as stored in the run file (absent tables dropped)."""
-    return {k: v for k, v in scene.data.items() if v is not None}
 
 
 class _Lock:
@@ -77,38 +68,6 @@ class _Lock:
         os.close(self._fd)
 
 
-class Progress:
-    """One self-overwriting line on a terminal (simulated time, steps/s, ETA); silent otherwise."""
-
-    def __init__(self, total: int, dt: float, enabled: bool | None = None) -> None:
-        self.total, self.dt = total, dt
-        self.enabled = sys.stderr.isatty() if enabled is None else enabled
-        self._t0 = _time.perf_counter()
-        self._s0: int | None = None
-        self._last = 0.0
-
-    def update(self, step: int, phase: str, force: bool = False) -> None:
-        if not self.enabled:
-            return
-        now = _time.perf_counter()
-        if self._s0 is None:
-            self._s0, self._t0 = step, now
-            return
-        if not force and now - self._last < 0.25:
-            return
-        self._last = now
-        rate = (step - self._s0) / max(now - self._t0, 1e-9)
-        eta = (self.total - step) / rate if rate > 0 else float("inf")
-        eta_s = f"{int(eta // 60)}m{int(eta % 60):02d}s" if np.isfinite(eta) else "?"
-        sys.stderr.write(f"\r{phase:8s} t = {step * self.dt:8.4f} / {self.total * self.dt:.4f} s "
-                         f"| {rate:9.0f} steps/s | ETA {eta_s}   ")
-        sys.stderr.flush()
-
-    def done(self) -> None:
-        if self.enabled:
-            sys.stderr.write("\n")
-
-
 @dataclass
 class RunReport:
     path: Path
@@ -124,34 +83,6 @@ class RunReport:
     @property
     def particle_steps_per_second(self) -> float:
         return self.n * self.steps / max(self.wall_seconds, 1e-12)
-
-
-def _save_checkpoint(path: Path, sim, frames: int) -> None:
-    ckpt = sim.checkpoint()
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "wb") as fh:
-        np.savez(fh, frames=frames, **ckpt)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)  # atomic: a kill leaves either the old or the new checkpoint
-
-
-def _load_checkpoint(path: Path) -> dict[str, Any]:
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            return {k: z[k] for k in z.files}
-    except FileNotFoundError:
-        raise RunFileError(f"{path}: no checkpoint to resume from (the run finished, or was "
-                           "started by another version); start it again with --overwrite") from None
-    except (OSError, ValueError) as exc:
-        raise RunFileError(f"{path}: unreadable checkpoint ({exc})") from None
-
-
-def phase_name(sim) -> str:
-    sc = sim.scene
-    if sim.step < sc.settle_steps:
-        return "settle"
-    return "spin-up" if sim.step < sim.measure_start else "measure"
 
 
 def execute(
@@ -195,45 +126,75 @@ def _scene_from_run(out: Path) -> Scene:
     with RunFile(out) as rf:
         if rf.status == "complete":
             raise RunFileError(f"{out}: this run is already complete; nothing to resume")
-        data = rf.scene
+        config = rf.scene
         source = rf.meta.get("scene_source", "")
-    return dataclasses.replace(load_scene(data), source=source)
+    return dataclasses.replace(load_scene(config.to_dict()), source=source)
 
 
 def _execute_locked(scene, out, overwrite, resume, progress, arch, threads, on_frame):
-    import taichi as ti
-
     from tmill.engine.simulation import Simulation
 
     ckpt_path = checkpoint_path(out)
     sim = Simulation(scene, arch=arch, threads=threads)
     if resume:
-        ckpt = _load_checkpoint(ckpt_path)
+        ckpt = load_checkpoint(ckpt_path)
         sim.restore(ckpt)
         writer = RunWriter.reopen(out, int(ckpt["frames"]))
     else:
         if overwrite:
             ckpt_path.unlink(missing_ok=True)
-        meta = RunMeta(scene=stored_scene(scene), scene_name=scene.name,
-                       scene_source=scene.source, seed=scene.seed, dt=scene.dt,
-                       extra={"arch": arch, "threads": threads})
-        outq = scene.data["output"]
-        quantities = tuple(q for q in ("position", "velocity", "angle", "omega", "pressure")
-                           if q in ("position", "pressure") or outq.get(q, True))
-        writer = RunWriter(out, meta, {"radius": scene.radius, "mass": scene.mass,
-                                       "inertia": scene.inertia},
-                           quantities=quantities, contacts=outq["contacts"], overwrite=overwrite,
-                           versions={"tmill": __version__, "taichi": ti.__version__})
-    total = scene.total_steps
-    start = sim.measure_start
-    interval = float(scene.data["output"]["checkpoint_interval"])
+        writer = _new_writer(scene, out, overwrite, arch, threads)
+    total = scene.schedule.total_steps
     bar = Progress(total, scene.dt, progress)
+    sim.operations += _operations(sim, writer, bar, ckpt_path, on_frame)
+    t0 = _time.perf_counter()
+    steps0 = sim.step
+    try:
+        with _stop_on_signals(sim):
+            sim.run_until(total)
+    except BaseException as exc:
+        bar.done()
+        _close_after(exc, sim, writer, out, ckpt_path)
+        raise
+    wall = _time.perf_counter() - t0
+    bar.done()
+    frames = writer.frames
+    writer.close("complete")
+    ckpt_path.unlink(missing_ok=True)
+    sim.close()
+    return RunReport(path=out, steps=total - steps0, frames=frames, wall_seconds=wall, n=scene.n)
+
+
+def _new_writer(scene: Scene, out: Path, overwrite: bool, arch: str,
+                threads: int | None) -> RunWriter:
+    import taichi as ti
+
+    meta = RunMeta(scene=scene.config(), scene_source=scene.source,
+                   extra={"arch": arch, "threads": threads})
+    outq = scene.output
+    quantities = tuple(q for q in ("position", "velocity", "angle", "omega", "pressure")
+                       if q in ("position", "pressure") or getattr(outq, q))
+    return RunWriter(out, meta, {"radius": scene.radius, "mass": scene.mass,
+                                 "inertia": scene.inertia},
+                     quantities=quantities, contacts=outq.contacts, overwrite=overwrite,
+                     versions={"tmill": __version__, "taichi": ti.__version__})
+
+
+def _operations(sim, writer: RunWriter, bar: Progress, ckpt_path: Path,
+                on_frame: Callable[[Frame], None] | None) -> list:
+    """The run's operations in their order at a step: guards, the torque reset, the frame
+    writer (with checkpoints at most every ``output.checkpoint_interval`` s), progress."""
+    from tmill.engine.guards import guard_operations
+
+    schedule = sim.scene.schedule
+    total, start, every = schedule.total_steps, schedule.measure_start, schedule.frame_every
+    interval = sim.scene.output.checkpoint_interval
     last_ckpt = [_time.perf_counter()]
 
-    def maybe_checkpoint(force: bool = False) -> None:
+    def maybe_checkpoint() -> None:
         now = _time.perf_counter()
-        if force or interval == 0.0 or now - last_ckpt[0] >= interval:
-            _save_checkpoint(ckpt_path, sim, writer.frames)
+        if interval == 0.0 or now - last_ckpt[0] >= interval:
+            save_checkpoint(ckpt_path, sim.checkpoint(), writer.frames)
             last_ckpt[0] = now
 
     def write_frame(s) -> None:
@@ -248,58 +209,43 @@ def _execute_locked(scene, out, overwrite, resume, progress, arch, threads, on_f
         maybe_checkpoint()
 
     def tick(s) -> None:
-        bar.update(s.step, phase_name(s))
+        bar.update(s.step, schedule.phase(s.step))
         if s.step < start:
             maybe_checkpoint()
 
-    from tmill.engine.guards import guard_operations
-
-    sim.operations += [
-        # Run-time guards (issue 5, tmill/engine/guards.py): energy rising without input and
-        # grains escaping, every 1000 steps and at each frame step, before the frame is written.
-        *guard_operations(sim, frame_every=scene.frame_every, frame_start=start, frame_stop=total),
+    return [
+        # Energy rising without input and grains escaping, every 1000 steps and at each frame
+        # step, before the frame is written.
+        *guard_operations(sim, frame_every=every, frame_start=start, frame_stop=total),
         # The first frame's torque average covers its own interval only.
         _op(At(start), lambda s: s.reset_torque_average(), "torque-reset"),
-        _op(Every(scene.frame_every, start=start, stop=total), write_frame, "writer"),
+        _op(Every(every, start=start, stop=total), write_frame, "writer"),
         _op(Every(sim.steps_per_call), tick, "progress"),
     ]
-    t0 = _time.perf_counter()
-    steps0 = sim.step
-    try:
-        with _stop_on_signals(sim):
-            sim.run_until(total)
-    except KeyboardInterrupt:
-        bar.done()
-        _save_checkpoint(ckpt_path, sim, writer.frames)
+
+
+def _close_after(exc: BaseException, sim, writer: RunWriter, out: Path, ckpt_path: Path) -> None:
+    """Leave the run file readable and, where the state is sound, a checkpoint to resume from;
+    raise the error the user sees."""
+    if isinstance(exc, KeyboardInterrupt):
+        save_checkpoint(ckpt_path, sim.checkpoint(), writer.frames)
         writer.close("interrupted")
         sim.close()
         raise Interrupted(out, sim.step) from None
-    except SimulationError:
-        bar.done()
-        writer.close("failed")
-        sim.close()
-        raise
-    except OutputError as exc:
+    if isinstance(exc, OutputError):
         # Out of space (or another write error): keep what is on disk, leave a checkpoint if
         # it fits, and say how to go on.
-        bar.done()
         frames = writer.frames
         writer.abandon("failed")
         saved = False
         with contextlib.suppress(OSError):
-            _save_checkpoint(ckpt_path, sim, frames)
+            save_checkpoint(ckpt_path, sim.checkpoint(), frames)
             saved = True
         sim.close()
         hint = f"; free space, then 'tmill run --resume {out}'" if saved else ""
         raise OutputError(f"{exc}{hint}") from None
-    wall = _time.perf_counter() - t0
-    bar.done()
-    frames = writer.frames
-    writer.close("complete")
-    ckpt_path.unlink(missing_ok=True)
-    n = scene.n
+    writer.close("failed")
     sim.close()
-    return RunReport(path=out, steps=total - steps0, frames=frames, wall_seconds=wall, n=n)
 
 
 @contextlib.contextmanager

@@ -92,7 +92,7 @@ def prepared(n: int, arch: str = "cpu", threads: int | None = None, use_cache: b
         log(f"N = {n}: preparing the steady state (settle, spin up; cached) ...")
     t0 = time.perf_counter()
     sim.steps_per_call = 5000
-    sim.run(steps=scene.settle_steps + scene.spinup_steps)
+    sim.run(steps=scene.schedule.measure_start)
     prep_s = time.perf_counter() - t0
     if use_cache:
         tmp = cache.with_suffix(".tmp.npz")
@@ -123,7 +123,7 @@ def run_bench(n: int, steps: int = 2000, repeats: int = 5, arch: str = "cpu",
     sim.close()
     med = statistics.median(times)
     return BenchResult(
-        n=n, diameter=float(scene.drum_diameter), us_per_step=1e6 * med / steps,
+        n=n, diameter=scene.mill.diameter, us_per_step=1e6 * med / steps,
         us_per_step_min=1e6 * min(times) / steps,
         cpu_us_per_step=1e6 * statistics.median(cpu) / steps, particle_steps_per_s=n * steps / med,
         repeats=repeats, steps=steps, rebuild_interval=steps * repeats / rebuilds,

@@ -66,21 +66,20 @@ class AnyOf:
 
 def stiffest_omega_dt(sim: Simulation) -> float:
     """ω₀Δt of the stiffest contact (two lightest grains, or the lightest grain on a wall)."""
+    from tmill.scene import min_meff
+
     sc = sim.scene
-    m = np.sort(sc.mass)
-    meff = m[0] * m[1] / (m[0] + m[1]) if m.shape[0] >= 2 else math.inf
-    if sc.has_drum or sc.walls:
-        meff = min(meff, float(m[0]))
+    meff = min_meff(sc.mass, sc.has_boundary)
     if not math.isfinite(meff):
         return 0.0
-    return math.sqrt(sc.contact["stiffness"] / meff) * sc.dt
+    return math.sqrt(sc.contact.stiffness / meff) * sc.dt
 
 
 def _suggested_dt(sim: Simulation) -> float:
     from tmill.scene import max_stable_dt
 
     sc = sim.scene
-    _bound, rec = max_stable_dt(sc.data, sc.mass, sc.has_drum or bool(sc.walls))
+    _bound, rec = max_stable_dt(sc.contact, sc.integrator, sc.mass, sc.has_boundary)
     return min(0.5 * sc.dt, rec) if math.isfinite(rec) else 0.5 * sc.dt
 
 
@@ -163,7 +162,7 @@ class EscapeGuard:
         if not np.isfinite(pos).all():
             return  # the kernels' NaN guard reports this one
         if sc.has_drum:
-            big_r = 0.5 * float(sc.drum_diameter)
+            big_r = sc.mill.radius
             r = np.hypot(pos[:, 0], pos[:, 1])
             out = r - big_r
             k = int(np.argmax(out))

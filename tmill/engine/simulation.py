@@ -40,7 +40,7 @@ class Operation:
 
 def scene_digest(scene: Scene) -> str:
     """Hash of the resolved scene and its grains: a checkpoint only resumes the same run."""
-    h = hashlib.sha256(json.dumps(scene.data, sort_keys=True).encode())
+    h = hashlib.sha256(json.dumps(scene.to_dict(), sort_keys=True).encode())
     for a in (scene.position, scene.radius, scene.velocity, scene.spin):
         h.update(np.ascontiguousarray(a).tobytes())
     return h.hexdigest()[:16]
@@ -78,14 +78,14 @@ class Simulation:
         self.step = 0
         self.operations: list[Operation] = []
         self.stop_requested = False  # set from a signal handler; honoured between kernel calls
-        self.steps_per_call = int(scene.data["engine"]["steps_per_call"])
+        self.steps_per_call = scene.engine.steps_per_call
         q = np.zeros((self._st.order, scene.n, 3))
         q[0, :, :2] = scene.position
         q[1, :, :2] = scene.velocity * scene.dt
         q[1, :, 2] = scene.spin * scene.dt
         self._st.q.from_numpy(q)
         self._k.rebuild()
-        self._k.initialise(self.drum_omega_at(0))
+        self._k.initialise(self.scene.schedule.omega_at(0))
         self._check_fault()
 
     # -- schedule ----------------------------------------------------------------------------
@@ -95,16 +95,9 @@ class Simulation:
         return self.step * self.scene.dt
 
     @property
-    def measure_start(self) -> int:
-        return self.scene.settle_steps + self.scene.spinup_steps
-
-    def drum_omega_at(self, step: int) -> float:
-        """Drum angular velocity (rad/s) while integrating from ``step`` to ``step + 1``."""
-        return 0.0 if step < self.scene.settle_steps else self.scene.drum_omega
-
-    @property
     def drum_omega(self) -> float:
-        return self.drum_omega_at(self.step)
+        """Drum angular velocity (rad/s) of the step about to be integrated."""
+        return self.scene.schedule.omega_at(self.step)
 
     # -- the run loop ------------------------------------------------------------------------
     def run(self, steps: int | None = None, time: float | None = None) -> None:
@@ -121,7 +114,8 @@ class Simulation:
         self.run_until(self.step + steps)
 
     def run_until(self, target: int) -> None:
-        boundary = self.scene.settle_steps
+        schedule = self.scene.schedule
+        boundary = schedule.settle_steps
         while self.step < target:
             stop = min(target, self.step + self.steps_per_call)
             if self.step < boundary:
@@ -130,7 +124,7 @@ class Simulation:
                 nxt = op.trigger.next_after(self.step)
                 if nxt is not None:
                     stop = min(stop, nxt)
-            omega = self.drum_omega_at(self.step)
+            omega = schedule.omega_at(self.step)
             done = int(self._k.advance(stop - self.step, omega, self.step))
             self.step += done
             self._check_fault()
@@ -243,7 +237,8 @@ class Simulation:
             step=self.step, time=self.time, position=s["position"], radius=s["radius"],
             pressure=s["pressure"], contacts=c, velocity=s["velocity"], angle=s["angle"],
             omega=s["omega"], mass=s["mass"], inertia=s["inertia"],
-            drum_diameter=self.scene.drum_diameter, drum_omega=self.drum_omega,
+            drum_diameter=self.scene.mill.diameter if self.scene.mill else None,
+            drum_omega=self.drum_omega,
             wall_torque=torque,
         )
 
@@ -277,13 +272,13 @@ class Simulation:
         m, inertia = s["mass"], s["inertia"]
         kin_t = 0.5 * float(np.sum(m * np.sum(s["velocity"] ** 2, axis=1)))
         kin_r = 0.5 * float(np.sum(inertia * s["omega"] ** 2))
-        pot = float(np.sum(m * self.scene.gravity * s["position"][:, 1]))
+        pot = float(np.sum(m * self.scene.gravity.g * s["position"][:, 1]))
         elastic = self._elastic(s, c)
         return {"kinetic_translational": kin_t, "kinetic_rotational": kin_r,
                 "potential": pot, "elastic": elastic, "total": kin_t + kin_r + pot + elastic}
 
     def _elastic(self, s: dict[str, np.ndarray], c: Contacts) -> float:
-        y = self.scene.contact["stiffness"]
+        y = self.scene.contact.stiffness
         pos, rad = s["position"], s["radius"]
         grain = c.j >= 0
         i, j = c.i[grain], c.j[grain]
@@ -293,7 +288,7 @@ class Simulation:
         for code in np.unique(wj):
             sel = wi[wj == code]
             if code == -1:
-                xw = rad[sel] + np.hypot(*pos[sel].T) - 0.5 * self.scene.drum_diameter
+                xw = rad[sel] + np.hypot(*pos[sel].T) - self.scene.mill.radius
             else:
                 wall = self.scene.walls[-2 - int(code)]
                 xw = rad[sel] - (pos[sel] - np.array(wall.point)) @ np.array(wall.normal)

@@ -88,10 +88,10 @@ def use_parallel(scene: Scene, arch: str) -> bool:
     """``engine.parallel``: on, off, or auto (GPUs always: a serial kernel would run on one GPU
     thread; CPUs from ``engine.parallel_min_n`` grains, where the threads beat the extra
     memory traffic of the parallel step, measured in docs/model.md)."""
-    eng = scene.data["engine"]
-    if eng["parallel"] != "auto":
-        return eng["parallel"] == "on"
-    return arch != "cpu" or scene.n >= int(eng["parallel_min_n"])
+    eng = scene.engine
+    if eng.parallel != "auto":
+        return eng.parallel == "on"
+    return arch != "cpu" or scene.n >= eng.parallel_min_n
 
 
 def make_spec(scene: Scene, track_dissipation: bool = False, arch: str = "cpu") -> Spec:
@@ -100,8 +100,8 @@ def make_spec(scene: Scene, track_dissipation: bool = False, arch: str = "cpu") 
     skin = scene.skin
     rmax = float(scene.radius.max())
     cell = 2.0 * rmax + skin
-    if scene.has_drum:
-        r = 0.5 * float(scene.drum_diameter)
+    if scene.mill is not None:
+        r = scene.mill.radius
         lo = (-r, -r)
         span = (2 * r, 2 * r)
     else:
@@ -117,21 +117,21 @@ def make_spec(scene: Scene, track_dissipation: bool = False, arch: str = "cpu") 
     while ncx * ncy > 4 * scene.n + 4096:
         cell *= 1.5
         ncx, ncy = max(1, int(span[0] / cell) + 1), max(1, int(span[1] / cell) + 1)
-    guard = float(scene.data["engine"]["guard_overlap"])
+    guard = scene.engine.guard_overlap
     return Spec(
         n=scene.n,
-        scheme=integ["scheme"],
+        scheme=integ.scheme,
         dt=scene.dt,
-        gear_c=(float(integ["gear_c0"]), *GEAR_C),
-        stiffness=float(c["stiffness"]),
-        gamma_n=float(c["gamma_n"]),
-        gamma_t=float(c["gamma_t"]),
-        mu=float(c["mu"]),
-        clamp_normal=bool(c["clamp_normal"]),
-        crossing_correction=bool(integ["crossing_correction"]),
-        tangential=scene.uses_rotation,
-        gravity=scene.gravity,
-        drum_radius=0.5 * float(scene.drum_diameter) if scene.has_drum else 0.0,
+        gear_c=(integ.gear_c0, *GEAR_C),
+        stiffness=c.stiffness,
+        gamma_n=c.gamma_n,
+        gamma_t=c.gamma_t,
+        mu=c.mu,
+        clamp_normal=c.clamp_normal,
+        crossing_correction=integ.crossing_correction,
+        tangential=c.tangential,
+        gravity=scene.gravity.g,
+        drum_radius=scene.mill.radius if scene.mill is not None else 0.0,
         walls=tuple((w.point[0], w.point[1], w.normal[0], w.normal[1]) for w in scene.walls),
         skin=skin,
         grid_lo=lo,
@@ -140,7 +140,7 @@ def make_spec(scene: Scene, track_dissipation: bool = False, arch: str = "cpu") 
         ncy=ncy,
         nb_capacity=neighbour_capacity(scene.radius, skin, guard),
         guard_overlap=guard,
-        spatial_sort=bool(scene.data["engine"]["spatial_sort"]),
+        spatial_sort=scene.engine.spatial_sort,
         parallel=("strips" if arch == "cpu" else "pairs") if use_parallel(scene, arch) else "",
         track_dissipation=track_dissipation,
     )

@@ -20,8 +20,9 @@ from typing import Any
 import h5py
 import numpy as np
 
-from tmill.errors import OutputError, RunFileError
+from tmill.errors import OutputError, RunFileError, SceneError
 from tmill.frame import Contacts, Frame
+from tmill.scene import SceneConfig, resolve
 
 FORMAT_NAME = "tmill-run"
 FORMAT_VERSION = 1
@@ -52,14 +53,18 @@ CONTACT_FIELDS: dict[str, tuple[str, str]] = {
 
 @dataclass
 class RunMeta:
-    """What a run file records about how it was made (all JSON-serialisable)."""
+    """What a run file records about how it was made: the resolved scene (stored as JSON, its
+    absent tables dropped), the TOML text it came from, and JSON-serialisable extras."""
 
-    scene: dict[str, Any]
-    scene_name: str
+    scene: SceneConfig
     scene_source: str = ""
-    seed: int | None = None
-    dt: float = 0.0
     extra: dict[str, Any] = field(default_factory=dict)
+
+
+def scene_json(scene: SceneConfig) -> str:
+    """The scene as the run file stores it: the resolved dict without absent tables."""
+    stored = {k: v for k, v in scene.to_dict().items() if v is not None}
+    return json.dumps(stored, sort_keys=True)
 
 
 def check_writable(path: Path, overwrite: bool) -> None:
@@ -119,11 +124,11 @@ class RunWriter:
         params = f.create_group("parameters")
         params.attrs["format"] = FORMAT_NAME
         params.attrs["format_version"] = FORMAT_VERSION
-        params.attrs["scene_json"] = json.dumps(meta.scene, sort_keys=True)
-        params.attrs["scene_name"] = meta.scene_name
+        params.attrs["scene_json"] = scene_json(meta.scene)
+        params.attrs["scene_name"] = meta.scene.name
         params.attrs["scene_source"] = meta.scene_source
-        params.attrs["seed"] = -1 if meta.seed is None else int(meta.seed)
-        params.attrs["dt"] = float(meta.dt)
+        params.attrs["seed"] = int(meta.scene.grains.seed)
+        params.attrs["dt"] = float(meta.scene.dt)
         for k, v in versions.items():
             params.attrs[f"{k}_version"] = v
         params.attrs["extra_json"] = json.dumps(meta.extra, sort_keys=True)
@@ -336,12 +341,19 @@ class RunFile:
             params = f["parameters"].attrs
             if params.get("format") != FORMAT_NAME:
                 raise KeyError
-            self.scene: dict[str, Any] = json.loads(params["scene_json"])
+            stored = json.loads(params["scene_json"])
         except (KeyError, ValueError, TypeError):
             self._f.close()
             raise RunFileError(
                 f"{self.path}: not a tmill run file (no /parameters format tag)"
             ) from None
+        try:
+            #: The run's scene, typed as when it was loaded (its grains are in the datasets).
+            self.scene: SceneConfig = resolve(stored)
+        except SceneError as exc:
+            self._f.close()
+            raise RunFileError(f"{self.path}: its stored scene does not validate ({exc}); it "
+                               "was written by another version of tmill") from None
         self.meta = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in params.items()}
         self.status = str(self.meta.get("status", ""))
         try:
@@ -373,8 +385,7 @@ class RunFile:
         self.radius = grains["radius"][...]
         self.mass = grains["mass"][...]
         self.inertia = grains["inertia"][...]
-        mill = self.scene.get("mill")
-        self.drum_diameter = None if not mill else float(mill["diameter"])
+        self.drum_diameter = None if self.scene.mill is None else self.scene.mill.diameter
 
     def __len__(self) -> int:
         return self.n_frames

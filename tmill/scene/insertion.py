@@ -1,0 +1,210 @@
+"""Grains of a scene: masses, the explicit lists checked, or a seeded random insertion.
+
+Units: cm, g, g cm².
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from tmill.errors import SceneError
+from tmill.scene.model import MillSection, SceneConfig
+from tmill.scene.timescales import check_dt
+
+
+def masses(radius: np.ndarray, density: float, model: str) -> tuple[np.ndarray, np.ndarray]:
+    """Mass (g) and moment of inertia (g cm²) of each grain for the given mass model."""
+    if model == "disc":
+        m = density * np.pi * radius**2
+        return m, 0.5 * m * radius**2
+    m = density * 4.0 / 3.0 * np.pi * radius**3
+    return m, 0.4 * m * radius**2
+
+
+def make_grains(config: SceneConfig, where: str | None) -> dict[str, np.ndarray]:
+    """The grain arrays of a scene (see :class:`~tmill.scene.model.Scene`): explicit lists or a
+    seeded random insertion. One-line SceneErrors for inconsistent or impossible input."""
+    g = config.grains
+    explicit = g.positions is not None or g.radii is not None
+    random = g.count is not None or g.radius is not None
+    if explicit and random:
+        raise SceneError("grains", "give either count+radius (random) or positions+radii", where)
+    if not explicit and not random:
+        raise SceneError(
+            "grains", "no grains: give count and radius, or positions and radii", where
+        )
+    mill = config.mill
+    if explicit:
+        if g.positions is None or g.radii is None:
+            missing = "positions" if g.positions is None else "radii"
+            raise SceneError(f"grains.{missing}", "missing; explicit grains need both", where)
+        pos = np.array(g.positions, dtype=np.float64).reshape(-1, 2)
+        rad = np.array(g.radii, dtype=np.float64)
+        n = len(rad)
+        if len(pos) != n:
+            raise SceneError("grains.positions", f"has {len(pos)} entries but radii has {n}", where)
+        if n == 0:
+            raise SceneError("grains.positions", "no grains given", where)
+        vel = np.zeros((n, 2))
+        if g.velocities is not None:
+            vel = np.array(g.velocities, dtype=np.float64).reshape(-1, 2)
+            if len(vel) != n:
+                raise SceneError("grains.velocities", f"needs {n} entries, has {len(vel)}", where)
+        spin = np.zeros(n)
+        if g.spins is not None:
+            spin = np.array(g.spins, dtype=np.float64)
+            if len(spin) != n:
+                raise SceneError("grains.spins", f"needs {n} entries, has {len(spin)}", where)
+        if mill is not None:
+            reach = np.hypot(pos[:, 0], pos[:, 1]) + rad
+            bad = np.flatnonzero(reach > mill.radius)
+            if bad.size:
+                k = int(bad[0])
+                raise SceneError(
+                    f"grains.positions[{k}]",
+                    f"grain reaches {reach[k]:.4g} cm from the axis, outside the drum "
+                    f"(radius {mill.radius:g} cm); move it inside",
+                    where,
+                )
+        if not g.allow_overlap:
+            pair = first_overlap(pos, rad)
+            if pair is not None:
+                a, b = pair
+                raise SceneError(
+                    f"grains.positions[{b}]",
+                    f"grain {b} overlaps grain {a}; move it or set grains.allow_overlap = true",
+                    where,
+                )
+    else:
+        if g.count is None or g.radius is None:
+            missing = "count" if g.count is None else "radius"
+            raise SceneError(
+                f"grains.{missing}", "missing; random insertion needs count and radius", where
+            )
+        for k in ("velocities", "spins"):
+            if getattr(g, k) is not None:
+                raise SceneError(
+                    f"grains.{k}", "only for explicit grains (positions + radii)", where
+                )
+        rng = np.random.default_rng(g.seed)
+        rmin, rmax = g.radius
+        rad = rng.uniform(rmin, rmax, size=g.count) if rmax > rmin else np.full(g.count, rmin)
+        # The time step depends on the radii only: refuse a bad dt before a long insertion.
+        m, _ = masses(rad, g.density, g.mass_model)
+        check_dt(config.contact, config.integrator, m, config.has_boundary, where)
+        pos = insert(rng, rad, mill, g.region, where)
+        n = len(rad)
+        vel = np.zeros((n, 2))
+        spin = np.zeros(n)
+    m, inertia = masses(rad, g.density, g.mass_model)
+    return {
+        "position": pos,
+        "velocity": vel,
+        "spin": spin,
+        "radius": rad,
+        "mass": m,
+        "inertia": inertia,
+    }
+
+
+def first_overlap(pos: np.ndarray, rad: np.ndarray) -> tuple[int, int] | None:
+    """First overlapping pair (a < b) by a cell search, or None. Touching is allowed."""
+    from tmill.neighbours_np import pairs_within
+
+    i, j, d = pairs_within(pos, rad, 0.0)
+    bad = d < (rad[i] + rad[j]) * (1.0 - 1e-12)
+    if not bad.any():
+        return None
+    k = int(np.flatnonzero(bad)[np.lexsort((i[bad], j[bad]))[0]])
+    return int(min(i[k], j[k])), int(max(i[k], j[k]))
+
+
+def insert(
+    rng: np.random.Generator,
+    rad: np.ndarray,
+    mill: MillSection | None,
+    region: tuple[float, ...] | None,
+    where: str | None,
+) -> np.ndarray:
+    """Seeded random sequential insertion without overlap, largest grains first.
+
+    Inside the drum by default, or inside ``region`` = [xmin, ymin, xmax, ymax]. Candidates are
+    drawn in batches and tested against a cell grid, so 10⁵ grains insert in seconds.
+    """
+    n = len(rad)
+    gap = 1e-3 * float(rad.min())  # a small clearance: inserted grains start out of contact
+    if region is not None:
+        if len(region) != 4 or region[2] <= region[0] or region[3] <= region[1]:
+            raise SceneError(
+                "grains.region", "expected [xmin, ymin, xmax, ymax] with min < max", where
+            )
+        x0, y0, x1, y1 = region
+        area = (x1 - x0) * (y1 - y0)
+        key = "grains.region"
+    elif mill is not None:
+        big_r = mill.radius
+        area = math.pi * big_r**2
+        key = "grains.count"
+    else:
+        raise SceneError(
+            "grains.region",
+            "random insertion without a drum needs a region [xmin, ymin, xmax, ymax]",
+            where,
+        )
+    fill = float(np.sum(np.pi * rad**2)) / area
+    # Random sequential addition of discs jams near a covered fraction of 0.55; stay well below.
+    if fill > 0.5:
+        raise SceneError(
+            key,
+            f"cannot insert: the grains would cover {fill:.0%} of the space "
+            "(random insertion works up to ~50%); use fewer or smaller grains",
+            where,
+        )
+    order = np.argsort(-rad, kind="stable")
+    cell = 2.0 * float(rad.max()) + gap
+    if region is not None:
+        lo = np.array([x0, y0])
+    else:
+        lo = np.array([-big_r, -big_r])
+    grid: dict[tuple[int, int], list[int]] = {}
+    pos = np.zeros((n, 2))
+    batch = 64
+    for idx in order:
+        r = rad[idx]
+        placed = False
+        for _attempt in range(200):
+            if region is not None:
+                cand = rng.uniform([x0 + r, y0 + r], [x1 - r, y1 - r], size=(batch, 2))
+            else:
+                rr = (big_r - r - gap) * np.sqrt(rng.uniform(0.0, 1.0, batch))
+                th = rng.uniform(0.0, 2 * np.pi, batch)
+                cand = np.stack([rr * np.cos(th), rr * np.sin(th)], axis=1)
+            cells = ((cand - lo) / cell).astype(np.int64)
+            for c in range(batch):
+                cx, cy = int(cells[c, 0]), int(cells[c, 1])
+                near = [
+                    k
+                    for dx in (-1, 0, 1)
+                    for dy in (-1, 0, 1)
+                    for k in grid.get((cx + dx, cy + dy), ())
+                ]
+                if near:
+                    d = np.hypot(*(pos[near] - cand[c]).T)
+                    if np.any(d < rad[near] + r + gap):
+                        continue
+                pos[idx] = cand[c]
+                grid.setdefault((cx, cy), []).append(int(idx))
+                placed = True
+                break
+            if placed:
+                break
+        if not placed:
+            raise SceneError(
+                key,
+                f"cannot insert grain {int(idx)} of {n} without overlap after "
+                f"{200 * batch} tries; use fewer or smaller grains",
+                where,
+            )
+    return pos

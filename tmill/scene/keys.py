@@ -1,0 +1,227 @@
+"""The scene key table: every section's keys with type, default, unit, range and meaning.
+
+One table validates input (one-line errors naming the dotted key), fills defaults, generates
+docs/scenes.md, and defines the fields of the typed sections in :mod:`tmill.scene.model`.
+"""
+
+from __future__ import annotations
+
+from tmill.schema import REQUIRED, Key, table_markdown
+
+SECTIONS: dict[str, list[Key]] = {
+    "grains": [
+        Key(
+            "count",
+            "int",
+            None,
+            "",
+            "number of grains inserted at random (needs `radius`)",
+            lo=1,
+            hi=5_000_000,
+        ),
+        Key(
+            "radius",
+            "range2",
+            None,
+            "cm",
+            "radii drawn uniformly from [min, max]",
+            lo=0.0,
+            lo_open=True,
+        ),
+        Key("seed", "int", 0, "", "seed of the insertion (radii and positions)", lo=0),
+        Key(
+            "region",
+            "floats",
+            None,
+            "cm",
+            "insertion box [xmin, ymin, xmax, ymax]; default: the drum",
+        ),
+        Key("positions", "vec2s", None, "cm", "explicit grain centres [[x, y], ...]"),
+        Key(
+            "radii", "floats", None, "cm", "explicit radii, one per position", lo=0.0, lo_open=True
+        ),
+        Key("velocities", "vec2s", None, "cm/s", "explicit initial velocities (default 0)"),
+        Key("spins", "floats", None, "rad/s", "explicit initial angular velocities, CCW"),
+        Key("density", "float", 2.5, "g/cm³", "material density", lo=0.0, lo_open=True),
+        Key(
+            "mass_model",
+            "choice",
+            "disc",
+            "",
+            "disc: m = ρπR², I = mR²/2 (unit thickness); sphere: m = 4/3 ρπR³, I = 2/5 mR²",
+            choices=("disc", "sphere"),
+        ),
+        Key("allow_overlap", "bool", False, "", "accept overlapping explicit grains (hard cases)"),
+    ],
+    "contact": [
+        Key(
+            "stiffness",
+            "float",
+            8.0e6,
+            "g/s²",
+            "normal spring constant Y (force per overlap)",
+            lo=0.0,
+            lo_open=True,
+        ),
+        Key("gamma_n", "float", 800.0, "1/s", "normal damping γ_N", lo=0.0),
+        Key("gamma_t", "float", 3000.0, "1/s", "tangential damping γ_T", lo=0.0),
+        Key("mu", "float", 0.5, "", "Coulomb friction coefficient μ", lo=0.0),
+        Key(
+            "clamp_normal",
+            "bool",
+            False,
+            "",
+            "clamp F_N ≥ 0 (the paper's formula is unclamped: slightly attractive at release)",
+        ),
+    ],
+    "mill": [
+        Key("diameter", "float", 8.0, "cm", "inner diameter D of the drum", lo=0.0, lo_open=True),
+        Key("omega", "float", 0.0, "rad/s", "drum angular velocity Ω, counter-clockwise positive"),
+    ],
+    "wall": [
+        Key("point", "vec2", REQUIRED, "cm", "a point on the wall"),
+        Key("normal", "vec2", REQUIRED, "", "normal pointing into the grains' side (normalised)"),
+    ],
+    "gravity": [
+        Key("g", "float", 981.0, "cm/s²", "gravitational acceleration along −y", lo=0.0),
+    ],
+    "integrator": [
+        Key(
+            "scheme",
+            "choice",
+            "gear5",
+            "",
+            "Gear 5th-order predictor–corrector or velocity Verlet",
+            choices=("gear5", "verlet"),
+        ),
+        Key("dt", "float", 5.0e-6, "s", "time step", lo=0.0, lo_open=True),
+        Key(
+            "gear_c0",
+            "float",
+            3.0 / 20.0,
+            "",
+            "Gear corrector c₀: 3/20 for velocity-dependent forces, 3/16 for position-only",
+            lo=0.0,
+            lo_open=True,
+            hi=1.0,
+        ),
+        Key(
+            "crossing_correction",
+            "bool",
+            True,
+            "",
+            "correct the step in which a contact starts or ends for the force's jump there "
+            "(docs/model.md); false: plain sampling, first-order in dt",
+        ),
+    ],
+    "run": [
+        Key("settle_time", "float", 0.5, "s", "drum at rest, grains settle (not recorded)", lo=0.0),
+        Key("spinup_time", "float", 1.0, "s", "drum rotating, not recorded", lo=0.0),
+        Key("measure_time", "float", 2.0, "s", "drum rotating, frames recorded", lo=0.0),
+        Key(
+            "frame_interval",
+            "float",
+            0.01,
+            "s",
+            "simulated time between recorded frames",
+            lo=0.0,
+            lo_open=True,
+        ),
+    ],
+    "output": [
+        Key("velocity", "bool", True, "", "record grain velocities"),
+        Key("angle", "bool", True, "", "record grain angles"),
+        Key("omega", "bool", True, "", "record grain angular velocities"),
+        Key("contacts", "bool", True, "", "record the contact list (i, j, F_N, F_T) per frame"),
+        Key(
+            "checkpoint_interval",
+            "float",
+            30.0,
+            "s (wall clock)",
+            "write a checkpoint at most this often (0: at every frame)",
+            lo=0.0,
+        ),
+    ],
+    "engine": [
+        Key(
+            "skin",
+            "float",
+            None,
+            "cm",
+            "Verlet-list skin; default 1.6 × smallest radius",
+            lo=0.0,
+            lo_open=True,
+        ),
+        Key(
+            "steps_per_call", "int", 200, "", "steps fused into one kernel call", lo=1, hi=1_000_000
+        ),
+        Key(
+            "guard_overlap",
+            "float",
+            0.5,
+            "",
+            "stop when an overlap exceeds this fraction of the smaller radius "
+            "(impacts at 250 cm/s reach ~0.3)",
+            lo=0.0,
+            lo_open=True,
+            hi=2.0,
+        ),
+        Key(
+            "parallel",
+            "choice",
+            "auto",
+            "",
+            "the parallel step (threads, GPUs; bitwise reproducible for any thread count) or "
+            "the serial one; auto: parallel on GPUs and from engine.parallel_min_n grains on",
+            choices=("auto", "on", "off"),
+        ),
+        Key("parallel_min_n", "int", 10_000, "", "auto switches to the parallel step from here",
+            lo=1),
+        Key(
+            "spatial_sort",
+            "bool",
+            True,
+            "",
+            "reorder grains by cell at every list build, for memory locality (results are "
+            "reported in the scene's grain order either way)",
+        ),
+    ],
+}
+TOP_KEYS = (
+    "name",
+    "description",
+    "extends",
+    "grains",
+    "contact",
+    "mill",
+    "walls",
+    "gravity",
+    "integrator",
+    "run",
+    "output",
+    "engine",
+)
+OPTIONAL_TABLES = ("mill",)  # absent table = feature absent
+
+
+def schema_markdown() -> str:
+    """docs/scenes.md, generated from SECTIONS (a test checks that the file is current)."""
+    intro = {
+        "grains": "Either random insertion (`count`, `radius`, `seed`, optional `region`) or "
+        "explicit grains (`positions`, `radii`, optional `velocities`, `spins`).",
+        "mill": "Optional: a scene without `[mill]` has no drum.",
+        "wall": "Each `[[walls]]` entry is a straight, static wall with the same contact law "
+        "(m_eff = m_i).",
+        "run": "Times are converted once to integer step counts (rounded to the nearest step).",
+    }
+    parts = [
+        "# Scene reference\n",
+        "Generated from `tmill/scene/keys.py` (`python -m tmill.scene > docs/scenes.md`); a test "
+        "keeps it current. Units are cgs. Top-level keys: `name` (string, default the file name), "
+        "`description`, `extends` (a base scene file, relative to this one; tables merge key by "
+        "key), and the tables below. Unknown keys are errors.\n",
+    ]
+    for section, keys in SECTIONS.items():
+        title = "[[walls]]" if section == "wall" else f"[{section}]"
+        parts.append(table_markdown(title, keys, intro.get(section, "")))
+    return "\n".join(parts)

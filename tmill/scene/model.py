@@ -1,0 +1,309 @@
+"""The typed scene: one frozen dataclass per section, the run schedule, and the scene itself.
+
+:class:`SceneConfig` is what a scene file says once validated (every default filled in); a run
+file stores it as JSON and gives it back. :class:`Scene` is a ``SceneConfig`` with its grains
+(the arrays that insertion or the explicit lists produced). The field names of each section are
+the keys of :data:`tmill.scene.keys.SECTIONS` (a test keeps the two in step). Units are cgs.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+Vec2 = tuple[float, float]
+
+
+@dataclass(frozen=True)
+class GrainsSection:
+    """``[grains]``: random insertion (count, radius, seed, region) or explicit grains."""
+
+    count: int | None
+    radius: Vec2 | None  # (min, max), cm
+    seed: int
+    region: tuple[float, ...] | None  # (xmin, ymin, xmax, ymax), cm
+    positions: tuple[Vec2, ...] | None  # cm
+    radii: tuple[float, ...] | None  # cm
+    velocities: tuple[Vec2, ...] | None  # cm/s
+    spins: tuple[float, ...] | None  # rad/s
+    density: float  # g/cm³
+    mass_model: str  # "disc" | "sphere"
+    allow_overlap: bool
+
+
+@dataclass(frozen=True)
+class ContactSection:
+    """``[contact]``: the paper's pair law (normal spring-dashpot, Haff–Werner friction)."""
+
+    stiffness: float  # Y, g/s²
+    gamma_n: float  # 1/s
+    gamma_t: float  # 1/s
+    mu: float
+    clamp_normal: bool
+
+    @property
+    def tangential(self) -> bool:
+        """Friction acts only if both μ and γ_T are positive (else no torque is compiled)."""
+        return self.mu > 0.0 and self.gamma_t > 0.0
+
+
+@dataclass(frozen=True)
+class MillSection:
+    """``[mill]``: the drum, a circle of ``diameter`` (cm) turning at ``omega`` (rad/s, CCW)."""
+
+    diameter: float
+    omega: float
+
+    @property
+    def radius(self) -> float:
+        return 0.5 * self.diameter
+
+
+@dataclass(frozen=True)
+class Wall:
+    """``[[walls]]``: a straight static wall; grains live on the side ``normal`` (unit) points
+    to. cm."""
+
+    point: Vec2
+    normal: Vec2
+
+
+@dataclass(frozen=True)
+class GravitySection:
+    g: float  # cm/s², along −y
+
+
+@dataclass(frozen=True)
+class IntegratorSection:
+    scheme: str  # "gear5" | "verlet"
+    dt: float  # s
+    gear_c0: float
+    crossing_correction: bool
+
+
+@dataclass(frozen=True)
+class RunSection:
+    """``[run]``: phase durations and the frame interval, s of simulated time."""
+
+    settle_time: float
+    spinup_time: float
+    measure_time: float
+    frame_interval: float
+
+
+@dataclass(frozen=True)
+class OutputSection:
+    velocity: bool
+    angle: bool
+    omega: bool
+    contacts: bool
+    checkpoint_interval: float  # s of wall-clock time
+
+
+@dataclass(frozen=True)
+class EngineSection:
+    skin: float | None  # cm; None: 1.6 × the smallest radius
+    steps_per_call: int
+    guard_overlap: float
+    parallel: str  # "auto" | "on" | "off"
+    parallel_min_n: int
+    spatial_sort: bool
+
+
+#: Section name → its dataclass (``walls`` entries are :class:`Wall`).
+SECTION_TYPES: dict[str, type] = {
+    "grains": GrainsSection,
+    "contact": ContactSection,
+    "mill": MillSection,
+    "wall": Wall,
+    "gravity": GravitySection,
+    "integrator": IntegratorSection,
+    "run": RunSection,
+    "output": OutputSection,
+    "engine": EngineSection,
+}
+
+
+def _frozen(value: Any) -> Any:
+    """Lists (as TOML and JSON give them) → tuples, recursively, so sections are hashable."""
+    if isinstance(value, list):
+        return tuple(_frozen(v) for v in value)
+    return value
+
+
+def _plain(value: Any) -> Any:
+    """The inverse of :func:`_frozen`: tuples → lists, for JSON and TOML-shaped dicts."""
+    if isinstance(value, tuple):
+        return [_plain(v) for v in value]
+    return value
+
+
+def section_from(name: str, values: dict[str, Any]) -> Any:
+    """The typed section ``name`` from its validated values (a dict with every key)."""
+    cls = SECTION_TYPES[name]
+    return cls(**{f.name: _frozen(values[f.name]) for f in dataclasses.fields(cls)})
+
+
+def section_dict(section: Any) -> dict[str, Any]:
+    """A typed section as the plain dict of its keys (lists, not tuples)."""
+    return {f.name: _plain(getattr(section, f.name)) for f in dataclasses.fields(section)}
+
+
+@dataclass(frozen=True)
+class Schedule:
+    """The run's phases in whole steps: the drum rests while grains settle, then turns at Ω;
+    frames are recorded every ``frame_every`` steps after the spin-up.
+
+    Steps ``[0, settle)`` run at Ω = 0, ``[settle, total)`` at Ω; frame ``k`` (1-based) is taken
+    at step ``measure_start + k·frame_every``. Times convert to steps once, rounded.
+    """
+
+    dt: float  # s
+    omega: float  # rad/s, 0 without a drum
+    settle_steps: int
+    spinup_steps: int
+    measure_steps: int
+    frame_every: int
+
+    @classmethod
+    def of(cls, dt: float, run: RunSection, omega: float) -> Schedule:
+        def steps(time: float) -> int:
+            return int(round(time / dt))
+
+        return cls(dt=dt, omega=omega, settle_steps=steps(run.settle_time),
+                   spinup_steps=steps(run.spinup_time), measure_steps=steps(run.measure_time),
+                   frame_every=max(1, steps(run.frame_interval)))
+
+    @property
+    def measure_start(self) -> int:
+        return self.settle_steps + self.spinup_steps
+
+    @property
+    def n_frames(self) -> int:
+        return self.measure_steps // self.frame_every
+
+    @property
+    def total_steps(self) -> int:
+        return self.measure_start + self.n_frames * self.frame_every
+
+    def omega_at(self, step: int) -> float:
+        """Drum angular velocity (rad/s) while integrating from ``step`` to ``step + 1``."""
+        return 0.0 if step < self.settle_steps else self.omega
+
+    def phases(self, start: int, steps: int) -> list[tuple[int, float]]:
+        """``steps`` steps from ``start`` as runs of constant drum speed: [(steps, Ω)]."""
+        out: list[tuple[int, float]] = []
+        if start < self.settle_steps and steps > 0:
+            k = min(steps, self.settle_steps - start)
+            out.append((k, 0.0))
+            steps -= k
+        if steps > 0:
+            out.append((steps, self.omega))
+        return out
+
+    def phase(self, step: int) -> str:
+        """"settle", "spin-up" or "measure": the phase that step ``step`` is in."""
+        if step < self.settle_steps:
+            return "settle"
+        return "spin-up" if step < self.measure_start else "measure"
+
+    def remaining(self, step: int) -> int:
+        """Steps left in the schedule after ``step`` (0 once it is complete)."""
+        return max(0, self.total_steps - int(step))
+
+    def frame_steps(self) -> range:
+        """The steps at which frames are recorded."""
+        first = self.measure_start + self.frame_every
+        return range(first, self.total_steps + 1, self.frame_every)
+
+
+@dataclass(frozen=True)
+class SceneConfig:
+    """A validated scene without its grain arrays: what a run file stores and gives back."""
+
+    name: str
+    description: str
+    grains: GrainsSection
+    contact: ContactSection
+    mill: MillSection | None  # None: no drum
+    walls: tuple[Wall, ...]
+    gravity: GravitySection
+    integrator: IntegratorSection
+    run: RunSection
+    output: OutputSection
+    engine: EngineSection
+
+    @property
+    def dt(self) -> float:
+        return self.integrator.dt
+
+    @property
+    def has_drum(self) -> bool:
+        return self.mill is not None
+
+    @property
+    def has_boundary(self) -> bool:
+        """A drum or a straight wall: grain–wall contacts exist (m_eff = m_i)."""
+        return self.mill is not None or bool(self.walls)
+
+    @property
+    def drum_omega(self) -> float:
+        return self.mill.omega if self.mill is not None else 0.0
+
+    @functools.cached_property
+    def schedule(self) -> Schedule:
+        return Schedule.of(self.dt, self.run, self.drum_omega)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The resolved scene as a TOML-shaped dict (every key, defaults filled in)."""
+        out: dict[str, Any] = {"name": self.name, "description": self.description}
+        for name in ("grains", "contact", "mill", "gravity", "integrator", "run", "output",
+                     "engine"):
+            section = getattr(self, name)
+            out[name] = None if section is None else section_dict(section)
+        out["walls"] = [section_dict(w) for w in self.walls]
+        return out
+
+    def config(self) -> SceneConfig:
+        """The sections alone (a :class:`Scene` drops its grains)."""
+        return SceneConfig(**{f.name: getattr(self, f.name)
+                              for f in dataclasses.fields(SceneConfig)})
+
+
+@dataclass(frozen=True, eq=False)
+class Scene(SceneConfig):
+    """A validated scene with its grains, computed once.
+
+    Arrays (numpy, float64): ``position`` (N, 2) cm, ``velocity`` (N, 2) cm/s, ``spin`` (N,)
+    rad/s, ``radius`` (N,) cm, ``mass`` (N,) g, ``inertia`` (N,) g cm². ``source`` is the TOML
+    text as given (provenance), "" for dict scenes.
+    """
+
+    source: str
+    position: np.ndarray
+    velocity: np.ndarray
+    spin: np.ndarray
+    radius: np.ndarray
+    mass: np.ndarray
+    inertia: np.ndarray
+
+    @property
+    def n(self) -> int:
+        return int(self.radius.shape[0])
+
+    @property
+    def skin(self) -> float:
+        """Verlet-list skin (cm): ``engine.skin`` or 1.6 × the smallest radius (docs/model.md:
+        fewer list builds for a slightly longer list)."""
+        s = self.engine.skin
+        return float(s) if s is not None else 1.6 * float(self.radius.min())
+
+    def contact_time(self) -> float:
+        """Shortest contact duration t_c (s) over grain pairs and grain–wall pairs."""
+        from tmill.scene.timescales import contact_time, min_meff
+
+        return contact_time(self.contact, min_meff(self.mass, self.has_boundary))

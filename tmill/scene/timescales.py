@@ -1,0 +1,73 @@
+"""Time scales of a scene's contacts: contact duration, stability bound on dt, recommended dt.
+
+Shared by the scene check (a dt beyond the bound is refused), the guards (a blown-up run names a
+safe dt) and the exact references. Units: s, g, g/s².
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from tmill.errors import SceneError
+from tmill.scene.model import ContactSection, IntegratorSection
+
+#: Largest ω₀Δt for the stiffest contact: Gear's 5th-order predictor–corrector on an undamped
+#: oscillator is stable up to ω₀Δt ≈ 0.31, velocity Verlet up to 2; the bounds keep a margin for
+#: the dashpot and the wall (docs/accuracy.md).
+STABILITY_LIMIT = {"gear5": 0.30, "verlet": 1.5}
+#: Recommended resolution of the shortest contact (steps per contact time), see docs/accuracy.md.
+RECOMMENDED_STEPS_PER_CONTACT = 50
+
+
+def min_meff(mass: np.ndarray, has_wall: bool) -> float:
+    """Smallest effective mass (g) of a contact: the two lightest grains, or the lightest grain
+    against a wall (m_eff = m_i); ∞ for one grain without walls."""
+    if len(mass) >= 2:
+        m = np.partition(mass, 1)[:2]
+        meff = m[0] * m[1] / (m[0] + m[1])
+    else:
+        meff = float("inf")
+    if has_wall:
+        meff = min(meff, float(mass.min()))
+    return float(meff)
+
+
+def contact_time(contact: ContactSection, meff: float) -> float:
+    """Duration of a head-on contact (s) for effective mass ``meff`` (g): π/√(ω₀² − (γ_N/2)²)."""
+    w0sq = contact.stiffness / meff
+    beta = 0.5 * contact.gamma_n
+    if w0sq <= beta * beta:
+        return float("inf")  # overdamped: the dashpot, not the spring, sets the time scale
+    return math.pi / math.sqrt(w0sq - beta * beta)
+
+
+def max_stable_dt(contact: ContactSection, integrator: IntegratorSection, mass: np.ndarray,
+                  has_wall: bool) -> tuple[float, float]:
+    """(bound on dt, recommended dt) from the stiffest contact, in s."""
+    meff = min_meff(mass, has_wall)
+    if not math.isfinite(meff):
+        return float("inf"), float("inf")
+    w0 = math.sqrt(contact.stiffness / meff)
+    limit = STABILITY_LIMIT[integrator.scheme]
+    tc = contact_time(contact, meff)
+    recommended = tc / RECOMMENDED_STEPS_PER_CONTACT if math.isfinite(tc) else limit / w0 / 5
+    return limit / w0, recommended
+
+
+def check_dt(contact: ContactSection, integrator: IntegratorSection, mass: np.ndarray,
+             has_wall: bool, where: str | None) -> None:
+    """Refuse a dt beyond the stability bound with one line naming a safe dt."""
+    bound, rec = max_stable_dt(contact, integrator, mass, has_wall)
+    dt = integrator.dt
+    if dt > bound:
+        scheme = integrator.scheme
+        tc = contact_time(contact, min_meff(mass, has_wall))
+        raise SceneError(
+            "integrator.dt",
+            f"{dt:g} s exceeds the {scheme} stability bound "
+            f"{bound:.3g} s (ω₀Δt ≤ {STABILITY_LIMIT[scheme]} for the stiffest contact, "
+            f"t_c = {tc:.3g} s); use dt = {rec:.2g} s",
+            where,
+        )
