@@ -6,8 +6,8 @@ A change meant to keep results must leave every HDF5 dataset of these runs byte-
     python benchmarks/bitwise.py record OUT_AFTER       # at the new one
     python benchmarks/bitwise.py compare OUT_BEFORE OUT_AFTER
 
-The set: the three paper scenes and the small test mill with the serial and the parallel step,
-the normal force clamped and unclamped, and the Verlet integrator. ``--only small`` records the
+The set: the three paper scenes, the small test mill with the serial and the parallel step, the
+normal force clamped and unclamped, and the Verlet integrator, and a box of straight walls. ``--only small`` records the
 small-mill variants alone (a minute), ``--jobs`` runs that many ``tmill run`` processes at once.
 Attributes that depend on the machine or the code version (creator, package versions, author)
 are not compared; the scene JSON and every dataset are.
@@ -26,6 +26,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 SMALL = "scenes/tests/small-mill.toml"
+BOX = "scenes/tests/box.toml"
 RUNS: dict[str, tuple[str, list[str]]] = {
     "omega02": ("scenes/mill-omega02.toml", []),
     "omega10": ("scenes/mill-omega10.toml", []),
@@ -35,6 +36,9 @@ RUNS: dict[str, tuple[str, list[str]]] = {
     "small-clamp-serial": (SMALL, ["engine.parallel=off", "contact.clamp_normal=true"]),
     "small-clamp-parallel": (SMALL, ["engine.parallel=on", "contact.clamp_normal=true"]),
     "small-verlet": (SMALL, ["integrator.scheme=verlet", "integrator.dt=2e-6"]),
+    "box-serial": (BOX, ["engine.parallel=off"]),
+    "box-parallel": (BOX, ["engine.parallel=on"]),
+    "box-clamp-serial": (BOX, ["engine.parallel=off", "contact.clamp_normal=true"]),
 }
 #: Attributes that legitimately differ between two builds of the same physics.
 IGNORED_ATTRS = {"version", "name", "tmill_version", "taichi_version", "numpy_version",

@@ -130,7 +130,7 @@ def test_parallel_build_is_the_serial_build_slot_for_slot(sort, scratch, monkeyp
     search is what builds the list."""
     from test_neighbours import check
 
-    from tmill.engine import parallel_build
+    from tmill.engine.parallel import build as parallel_build
 
     monkeypatch.setattr(parallel_build, "SCRATCH", scratch)
     sims = []

@@ -9,19 +9,32 @@ half-step velocity, as in LAMMPS' nve/sphere.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from dataclasses import dataclass
+
 import taichi as ti
 
 from tmill.engine.spec import Spec
 from tmill.engine.state import State
 
 
-def make_integrator(spec: Spec, st: State):
-    """Return ``(predict(i), correct(i, a), velocity(i), predicted(i))`` for the scene's scheme.
+@dataclass(frozen=True)
+class Integrator:
+    """``predict(i)``, ``correct(i, a)``, ``velocity(i)`` and ``predicted(i)`` of one scheme.
 
     ``a`` is the (a_x, a_y, α) acceleration vector in cm/s² and rad/s²; ``velocity(i)`` gives
     (v_x, v_y, ω) at the point where forces are evaluated; ``predicted(i)`` is the (x, y, φ)
     (cm, rad) that ``predict(i)`` stores (it computes it so), without changing the state.
     """
+
+    predict: Callable
+    correct: Callable
+    velocity: Callable
+    predicted: Callable
+
+
+def make_integrator(spec: Spec, st: State) -> Integrator:
+    """The :class:`Integrator` of the scene's scheme (Gear or Verlet)."""
     q = st.q
     dt = spec.dt
     half_dt2 = 0.5 * dt * dt
@@ -45,8 +58,7 @@ def make_integrator(spec: Spec, st: State):
             q[4, i] = q4 + 5.0 * q5
 
         # Plain stores, never ``+=`` on a field: in a parallel loop Taichi compiles ``+=`` to an
-        # atomic (a compare-and-swap loop for f64) unless the index is the loop's own, which
-        # made the parallel step's corrector 3× slower than the whole serial step.
+        # atomic (a compare-and-swap loop for f64) unless the index is the loop's own.
         @ti.func
         def correct(i, a):
             delta = half_dt2 * a - q[2, i]
@@ -78,4 +90,4 @@ def make_integrator(spec: Spec, st: State):
     def velocity(i):
         return q[1, i] * inv_dt
 
-    return predict, correct, velocity, predicted
+    return Integrator(predict=predict, correct=correct, velocity=velocity, predicted=predicted)

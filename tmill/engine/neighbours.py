@@ -10,8 +10,7 @@ slot.
 
 With ``spatial_sort`` every :data:`SORT_EVERY`-th build (counting all builds of the run) also
 moves the grains into cell order (the counting sort's output, stable within a cell): a grain's
-partners then sit a few slots away in memory, not anywhere among N (−16 % per step at
-N = 12 800). Between sorts grains move less than a cell, so the order stays nearly sorted.
+partners then sit a few slots away in memory, not anywhere among N (docs/model.md). Between sorts grains move less than a cell, so the order stays nearly sorted.
 ``ident[k]`` is the scene's index of the grain in slot k;
 :class:`~tmill.engine.simulation.Simulation` maps every result back through it. A build that
 keeps the slot order (``may_sort`` false) from a checkpoint's slots and ``x_ref`` reproduces its
@@ -21,37 +20,80 @@ them).
 
 # No "from __future__ import annotations": Taichi reads ti.template() annotations as objects.
 
+from collections.abc import Callable
+from dataclasses import dataclass
+
 import taichi as ti
 
 from tmill.engine.spec import Spec
 from tmill.engine.state import FAULT_CAPACITY, State
 
-#: Builds per spatial sort. Moving every grain's state costs ~30 % of a build at N = 10⁵, and
-#: grains move less than skin/2 per build; docs/model.md has the measurements.
+#: Builds per spatial sort: moving every grain's state is a large part of a build, and grains
+#: move less than skin/2 per build (docs/model.md).
 SORT_EVERY = 4
 
 
-def make_neighbours(spec: Spec, st: State):
-    """Return ``(cell_of(x), rebuild(), displacement2(i), parts)`` Taichi functions for
-    ``spec``; ``parts`` holds the pieces the parallel build reuses (``partners``, ``permute``)."""
-    n = spec.n
+@dataclass(frozen=True)
+class Neighbours:
+    """The list's Taichi functions. ``cell_of(x) -> (cx, cy)``; ``rebuild(may_sort)`` bins,
+    maybe sorts, and builds the list at the current positions; ``displacement2(i)`` is grain
+    i's squared displacement since the build (cm²); ``touched(i, j) -> i8`` says whether two
+    grains overlapped at ``x_prev``; ``partners`` and ``permute`` are the pieces the parallel
+    build reuses; ``near_drum`` is the drum's flag for the build (None without a drum)."""
+
+    cell_of: Callable
+    rebuild: Callable
+    displacement2: Callable
+    touched: Callable
+    partners: Callable
+    permute: Callable
+    near_drum: Callable | None
+
+
+def make_neighbours(spec: Spec, st: State, near_drum: Callable | None) -> Neighbours:
+    """The list's functions for ``spec``; ``near_drum(i) -> i8`` (from the drum boundary) is
+    stored per grain at every build."""
+    cell_of = _make_cell_of(spec)
+    permute = _make_permute(spec, st)
+    touched = _make_touched(st)
+    partners = _make_partners(spec, st, cell_of, touched)
+    rebuild = _make_rebuild(spec, st, cell_of, permute, partners, near_drum)
+    q = st.q
+
+    @ti.func
+    def displacement2(i):
+        d = ti.Vector([q[0, i][0], q[0, i][1]]) - st.x_ref[i]
+        return d.dot(d)
+
+    return Neighbours(cell_of=cell_of, rebuild=rebuild, displacement2=displacement2,
+                      touched=touched, partners=partners, permute=permute, near_drum=near_drum)
+
+
+def _make_cell_of(spec: Spec) -> Callable:
     lo_x, lo_y = spec.grid_lo
     inv_cell = 1.0 / spec.cell
     ncx, ncy = spec.ncx, spec.ncy
-    skin = spec.skin
-    capacity = spec.nb_capacity
+
+    @ti.func
+    def cell_of(x):
+        # Clamping keeps grains that leave the grid in its border cells: still correct.
+        cx = ti.min(ti.max(ti.cast(ti.floor((x[0] - lo_x) * inv_cell), ti.i32), 0), ncx - 1)
+        cy = ti.min(ti.max(ti.cast(ti.floor((x[1] - lo_y) * inv_cell), ti.i32), 0), ncy - 1)
+        return cx, cy
+
+    return cell_of
+
+
+def _make_permute(spec: Spec, st: State) -> Callable:
+    n, order = spec.n, st.order
     q, radius = st.q, st.radius
-    order = st.order
-    sort = spec.spatial_sort
-    crossings = spec.crossing_correction
-    drum_r = spec.drum_radius
 
     @ti.func
     def permute_into_cell_order(enabled):
         """Slot k receives the grain the counting sort put k-th (``cell_grains[k]``), if
         ``enabled``. The condition is tested inside the loops so that the parallel build can
         call this at a kernel's top level: an ``if`` around the loops would make them one
-        serial task (5 ms at N = 10⁵)."""
+        serial task."""
         for k in range(n):
             if not enabled:
                 continue
@@ -77,12 +119,11 @@ def make_neighbours(spec: Spec, st: State):
             st.x_ref[k] = ti.Vector([q[0, k][0], q[0, k][1]])
             st.cell_grains[k] = k
 
-    @ti.func
-    def cell_of(x):
-        # Clamping keeps grains that leave the grid in its border cells: still correct.
-        cx = ti.min(ti.max(ti.cast(ti.floor((x[0] - lo_x) * inv_cell), ti.i32), 0), ncx - 1)
-        cy = ti.min(ti.max(ti.cast(ti.floor((x[1] - lo_y) * inv_cell), ti.i32), 0), ncy - 1)
-        return cx, cy
+    return permute_into_cell_order
+
+
+def _make_touched(st: State) -> Callable:
+    radius = st.radius
 
     @ti.func
     def touched(i, j):
@@ -92,22 +133,13 @@ def make_neighbours(spec: Spec, st: State):
         rsum = radius[i] + radius[j]
         return ti.cast(1 if dp.dot(dp) < rsum * rsum else 0, ti.i8)
 
-    @ti.func
-    def near_drum(i):
-        """1 if grain i may touch the drum, now or at the last force evaluation, before the
-        next list build, else 0. Until then it stays within skin/2 of ``x_ref`` (the rebuild
-        rule; frames check it), and ``x_prev`` is either within skin/2 of ``x_ref`` too or,
-        at the first step after this build, the position tested here; the margin covers the
-        rounding of the squares. A grain flagged 0 would find no drum contact: skipping its
-        test changes nothing, to the bit."""
-        reach = drum_r - radius[i]
-        far = reach > 0.0
-        if far:
-            x = st.x_ref[i]
-            xp = st.x_prev[i]
-            lim = reach - 0.5 * skin - 1e-9 * drum_r
-            far = lim > 0.0 and x.dot(x) < lim * lim and xp.dot(xp) < (reach - 1e-9 * drum_r) ** 2
-        return ti.cast(0 if far else 1, ti.i8)
+    return touched
+
+
+def _make_partners(spec: Spec, st: State, cell_of: Callable, touched: Callable) -> Callable:
+    ncx, ncy, skin = spec.ncx, spec.ncy, spec.skin
+    crossings = spec.crossing_correction
+    radius = st.radius
 
     @ti.func
     def partners(i, k0, write: ti.template(), out: ti.template(), limit,
@@ -120,8 +152,7 @@ def make_neighbours(spec: Spec, st: State):
         the distance tests of a full scan. List order: own cell, the cell above (dy = +1),
         then the next column's three cells from dy = −1 up. Cells are numbered column by
         column, so the first two are one run of ``cell_grains`` and the other three another:
-        two loops instead of five, with fewer mispredicted loop exits (a build −9 % at N = 800
-        and 10⁵, a step −1.6 % at 800; in-process A/B)."""
+        two loops instead of five, with fewer mispredicted loop exits (docs/model.md)."""
         k = k0
         xi = st.x_ref[i]
         ri = radius[i]
@@ -154,6 +185,16 @@ def make_neighbours(spec: Spec, st: State):
                         k += 1
         return k - k0
 
+    return partners
+
+
+def _make_rebuild(spec: Spec, st: State, cell_of: Callable, permute: Callable,
+                  partners: Callable, near_drum: Callable | None) -> Callable:
+    n, ncx, ncy = spec.n, spec.ncx, spec.ncy
+    capacity, sort = spec.nb_capacity, spec.spatial_sort
+    q = st.q
+    has_near = near_drum is not None
+
     @ti.func
     def rebuild(may_sort):
         """Bin the grains, sort them into cell order if ``may_sort`` and it is a sorting build
@@ -177,21 +218,14 @@ def make_neighbours(spec: Spec, st: State):
             st.cell_grains[st.cell_start[c] + st.cell_count[c]] = i
             st.cell_count[c] += 1
         if ti.static(sort):
-            permute_into_cell_order(may_sort and st.rebuilds[None] % SORT_EVERY == 0)
+            permute(may_sort and st.rebuilds[None] % SORT_EVERY == 0)
         k = 0
         for i in range(n):
             st.nb_start[i] = k
             k += partners(i, k, True, st.nb_list, capacity, True)
-            if ti.static(spec.has_drum):
+            if ti.static(has_near):
                 st.near_drum[i] = near_drum(i)
         st.nb_start[n] = ti.min(k, capacity)
         st.rebuilds[None] += 1
 
-    @ti.func
-    def displacement2(i):
-        d = ti.Vector([q[0, i][0], q[0, i][1]]) - st.x_ref[i]
-        return d.dot(d)
-
-    return cell_of, rebuild, displacement2, {"partners": partners, "touched": touched,
-                                             "near_drum": near_drum,
-                                             "permute": permute_into_cell_order}
+    return rebuild

@@ -23,6 +23,7 @@ class Spec:
     """Frozen physics and sizes of one simulation (cgs)."""
 
     n: int
+    contact_law: str  # a name in engine.contacts.LAWS
     scheme: str  # "gear5" | "verlet"
     dt: float
     gear_c: tuple[float, ...]  # (c0, c1, ..., c5)
@@ -120,6 +121,9 @@ def make_spec(scene: Scene, track_dissipation: bool = False, arch: str = "cpu") 
     guard = scene.engine.guard_overlap
     return Spec(
         n=scene.n,
+        # The scene's [contact] section describes the paper's law; its name is fixed until the
+        # schema offers a choice of laws.
+        contact_law="haff_werner",
         scheme=integ.scheme,
         dt=scene.dt,
         gear_c=(integ.gear_c0, *GEAR_C),

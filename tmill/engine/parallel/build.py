@@ -12,6 +12,7 @@ The list itself is written per grain at its offset, in the serial build's order.
 
 import taichi as ti
 
+from tmill.engine.kernels import StepParts
 from tmill.engine.neighbours import SORT_EVERY
 from tmill.engine.spec import Spec
 from tmill.engine.state import FAULT_CAPACITY, State
@@ -34,16 +35,17 @@ class TransposedList:
         fb.dense(ti.i, spec.nb_capacity).place(self.slots)
 
 
-def make_parallel_build(spec: Spec, st: State, funcs: dict, tr: TransposedList | None,
+def make_parallel_build(spec: Spec, st: State, parts: StepParts, tr: TransposedList | None,
                         fb: ti.FieldsBuilder):
     """Return the ``build()`` Taichi function (grid, permutation, list, and the transpose
     unless ``tr`` is None) and the scratch fields it placed in ``fb``."""
     n, ncells, capacity = spec.n, spec.n_cells, spec.nb_capacity
     ncy = spec.ncy
-    cell_of, partners, permute, pos = funcs["cell_of"], funcs["partners"], funcs["permute"], \
-        funcs["pos"]
+    nb = parts.neighbours
+    cell_of, partners, permute, pos = nb.cell_of, nb.partners, nb.permute, parts.access.pos
     sort = spec.spatial_sort
-    touched, near_drum = funcs["touched"], funcs["near_drum"]
+    touched, near_drum = nb.touched, nb.near_drum
+    has_near = near_drum is not None
     crossings = spec.crossing_correction
     transpose = tr is not None
     serial_scan = spec.parallel == "strips"  # the CPU scheme
@@ -140,7 +142,7 @@ def make_parallel_build(spec: Spec, st: State, funcs: dict, tr: TransposedList |
                             st.nb_touch[k0 + k] = touched(i, j)
                 else:
                     partners(i, k0, True, st.nb_list, capacity, True)
-            if ti.static(spec.has_drum):
+            if ti.static(has_near):
                 st.near_drum[i] = near_drum(i)
         ti.loop_config(serialize=True)
         for _ in range(1):

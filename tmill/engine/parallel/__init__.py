@@ -35,8 +35,8 @@ serial kernels.
 
 import taichi as ti
 
-from tmill.engine.kernels import Kernels
-from tmill.engine.parallel_build import TransposedList, make_parallel_build
+from tmill.engine.kernels import Kernels, StepParts
+from tmill.engine.parallel.build import TransposedList, make_parallel_build
 from tmill.engine.spec import Spec
 from tmill.engine.state import FAULT_NAN, FAULT_OVERLAP, State, fields_nbytes
 
@@ -62,7 +62,7 @@ class ParallelKernels:
     ``rebuild``, ``initialise``."""
 
     def __init__(self, spec: Spec, st: State, serial: Kernels) -> None:
-        f = serial.funcs
+        f = serial.parts
         n = spec.n
         strips = spec.parallel == "strips"
         nblocks = (n + BLOCK - 1) // BLOCK
@@ -88,7 +88,7 @@ class ParallelKernels:
             fields += [tr.start, tr.count, tr.slots]
         self._fields += [*fields, *scratch]
         self._tree = fb.finalize()
-        predict, displacement2 = f["predict"], f["displacement2"]
+        predict, displacement2 = f.integrator.predict, f.neighbours.displacement2
         max_of_blocks = shared["max_of_blocks"]
         rebuild_d2 = spec.rebuild_d2
 
@@ -149,12 +149,12 @@ class ParallelKernels:
             self._tree = None
 
 
-def _shared(spec: Spec, st: State, f: dict, part, maxd2, active, nblocks: int) -> dict:
+def _shared(spec: Spec, st: State, f: StepParts, part, maxd2, active, nblocks: int) -> dict:
     """The Taichi functions both schemes use to correct grains and to end a step."""
     n, dt = spec.n, spec.dt
-    pos = f["pos"]
-    acceleration_of = f["acceleration_of"]
-    correct_and_test, record_fault = f["correct_and_test"], f["record_fault"]
+    pos = f.access.pos
+    acceleration_of = f.stepping.acceleration_of
+    correct_and_test, record_fault = f.stepping.correct_and_test, f.access.record_fault
     crossings, track = spec.crossing_correction, spec.track_dissipation
 
     @ti.func
@@ -203,12 +203,12 @@ def _shared(spec: Spec, st: State, f: dict, part, maxd2, active, nblocks: int) -
                 part=part, active=active, nblocks=nblocks, maxd2=maxd2)
 
 
-def _strip_scheme(spec: Spec, st: State, f: dict, fb: ti.FieldsBuilder, shared: dict):
+def _strip_scheme(spec: Spec, st: State, f: StepParts, fb: ti.FieldsBuilder, shared: dict):
     """The "strips" step kernel, the ``bounds()`` function the list build ends with, and the
     fields they placed in ``fb``."""
     n, ncx, ncy = spec.n, spec.ncx, spec.ncy
     nstrips = min(STRIPS, ncx)
-    grain_forces, crossing = f["grain_forces"], f["crossing"]
+    grain_forces, crossing = f.forces.grain_forces, f.forces.crossing
     correct_grain, finish = shared["correct_grain"], shared["finish"]
     crossings, track = spec.crossing_correction, spec.track_dissipation
     # Per strip: its first cell column (and the end); its drum torque, P_n, P_t and largest
@@ -383,13 +383,13 @@ def _strip_scheme(spec: Spec, st: State, f: dict, fb: ti.FieldsBuilder, shared: 
                                                  progress, stop]
 
 
-def _pair_scheme(spec: Spec, st: State, f: dict, fb: ti.FieldsBuilder, shared: dict,
+def _pair_scheme(spec: Spec, st: State, f: StepParts, fb: ti.FieldsBuilder, shared: dict,
                  tr: TransposedList):
     """The "pairs" step kernel and the fields it placed in ``fb``."""
     n = spec.n
-    pos, velocity = f["pos"], f["velocity"]
-    pair_kinematics, law, flag_overlap = f["pair_kinematics"], f["law"], f["flag_overlap"]
-    listed_pair, onset, walls_of = f["listed_pair"], f["onset"], f["walls_of"]
+    pos, velocity = f.access.pos, f.integrator.velocity
+    pair_kinematics, law, flag_overlap = f.forces.pair_kinematics, f.contact.law, f.access.flag_overlap
+    listed_pair, onset, walls_of = f.forces.listed_pair, f.contact.onset, f.boundaries.walls_of
     correct_grain, finish = shared["correct_grain"], shared["finish"]
     max_of_blocks = shared["max_of_blocks"]
     part, active, nblocks = shared["part"], shared["active"], shared["nblocks"]

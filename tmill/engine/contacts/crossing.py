@@ -1,19 +1,12 @@
-"""The pair law of Buchholtz & Pöschel (1997), as small Taichi functions.
-
-Normal: F_N = Y ξ − m_eff γ_N v_n (optionally clamped at 0). Tangential (Haff–Werner, no spring,
-no history): F_T = −sign(g_t) min(m_eff γ_T |g_t|, μ |F_N|), where g_t is the tangential velocity
-of i's surface relative to the partner's at the contact point. Both act on grain i along n (from
-the partner to i) and t = (−n_y, n_x); the partner gets the opposite force. Torque on i is
-−R_i F_T (lever arm: the full radius), on a partner grain −R_j F_T: the same sign for both.
-
-The law knows nothing about how it is applied (grain pairs, drum, straight walls): kernels.py does.
+"""The crossing correction of a spring–dashpot normal force: the impulse that sampling misses
+where a contact starts and ends.
 
 The dashpot makes the normal force jump by −m_eff γ_N v_n where a contact starts and ends, and
 its spring part has a kink there; an integrator that samples forces once per step sees the jump
 at a step boundary instead of where it happens, an O(γ_N Δt) error in e_n that depends on the
-phase of the crossing within the step (up to 1.6e-3 at Δt = t_c/50).
-:func:`make_crossing_correction` gives the missing impulse as a one-step correction of the normal
-force, exact to O(Δt²) in the impulse (docs/model.md).
+phase of the crossing within the step (docs/accuracy.md). :func:`make_crossing_correction` gives
+the missing impulse as a one-step correction of the normal force, exact to O(Δt²) in the
+impulse (docs/model.md). Any law whose normal force is F_N = Yξ − m_eff γ_N v_n can use it.
 """
 
 from __future__ import annotations
@@ -22,39 +15,8 @@ import taichi as ti
 
 from tmill.engine.spec import Spec
 
-
-def make_pair_law(spec: Spec):
-    """Return ``law(xi, vn, gt, meff) -> (F_N, F_T, P_n, P_t)`` specialised for ``spec``.
-
-    ``xi`` overlap (cm), ``vn`` = (v_i − v_j)·n (cm/s, negative when approaching), ``gt`` the
-    relative surface velocity along t (cm/s), ``meff`` effective mass (g). P_n and P_t are the
-    powers dissipated by the normal dashpot and by friction (erg/s, ≥ 0), for the energy ledger.
-    """
-    stiffness, gamma_n, gamma_t, mu = spec.stiffness, spec.gamma_n, spec.gamma_t, spec.mu
-    clamp, tangential = spec.clamp_normal, spec.tangential
-
-    @ti.func
-    def law(xi, vn, gt, meff):
-        fn = stiffness * xi - meff * gamma_n * vn
-        if ti.static(clamp):
-            fn = ti.max(fn, 0.0)
-        ft = 0.0
-        if ti.static(tangential):
-            cap = mu * ti.abs(fn)
-            # −m_eff γ_T g_t capped at ±μ|F_N| is exactly −sign(g_t) min(m_eff γ_T |g_t|, μ|F_N|).
-            ft = ti.min(ti.max(-meff * gamma_t * gt, -cap), cap)
-        # Dissipation: (Yξ − F_N) v_n is the dashpot's share of the normal power (it reduces to
-        # m_eff γ_N v_n² without the clamp); −F_T g_t is friction's share.
-        pn = (stiffness * xi - fn) * vn
-        pt = -ft * gt
-        return fn, ft, pn, pt
-
-    return law
-
-
-#: Largest ω₀Δt at which the crossing correction is applied. Measured on head-on impacts with
-#: velocity Verlet: at ω₀Δt = 0.5 (6.3 steps per contact) it halves the e_n error (2.6e-3 against
-#: 4.8e-3), at 0.71 (4.4 steps) it doubles it (1.2e-2 against 6.0e-3). Gear's scene bound is 0.30.
+#: Largest ω₀Δt at which the crossing correction is applied: beyond it the expansion in Δt
+#: over-corrects (head-on impacts with Verlet, docs/model.md). Gear's scene bound is 0.30.
 RESOLVED = 0.6
 
 
@@ -83,8 +45,8 @@ def make_crossing_correction(spec: Spec, law):
 
     The tangential force is left to plain sampling: its cap μ|F_N| passes through zero wherever
     F_N does (just before release, clamped or not), so near the end of a contact F_T is not the
-    smooth function a local expansion needs; correcting it like F_N doubled the worst ε_t error
-    (1.2e-2 against 5.7e-3 at g_t/g_n = 0.3, 22 steps per contact). Both corrections are
+    smooth function a local expansion needs (correcting it like F_N doubled the worst ε_t
+    error; docs/model.md). Both corrections are
     expansions in Δt: they are applied only to contacts resolved with ω₀Δt ≤ :data:`RESOLVED`
     (ω₀² = Y/m_eff); coarser contacts (Verlet allows ω₀Δt up to 1.5) keep plain sampling, where
     the expansion would over-correct. Units: dyn, erg/s.

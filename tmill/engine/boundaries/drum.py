@@ -1,0 +1,84 @@
+"""The drum: a circle of radius D/2 about the origin, turning at Ω (CCW), grains inside."""
+
+# No "from __future__ import annotations": Taichi reads ti.template() annotations as objects.
+
+from collections.abc import Callable
+
+import taichi as ti
+
+from tmill.engine.boundaries import Boundary
+from tmill.engine.spec import Spec
+from tmill.engine.state import State
+from tmill.frame import DRUM
+
+TINY = 1e-12
+
+
+def make(spec: Spec, st: State, wall_contact: Callable) -> Boundary:
+    """The drum as a :class:`Boundary`: tested only for grains the list build flags as near it.
+    Its torque on a grain about the axis is −(D/2) F_T."""
+    drum_r, skin = spec.drum_radius, spec.skin
+    crossings, track = spec.crossing_correction, spec.track_dissipation
+    clamp_kinks = crossings and spec.clamp_normal
+    radius = st.radius
+
+    @ti.func
+    def near(i):
+        """1 if grain i may touch the drum, now or at the last force evaluation, before the
+        next list build, else 0. Until then it stays within skin/2 of ``x_ref`` (the rebuild
+        rule; frames check it), and ``x_prev`` is either within skin/2 of ``x_ref`` too or,
+        at the first step after this build, the position tested here; the margin covers the
+        rounding of the squares. A grain flagged 0 would find no drum contact: skipping its
+        test changes nothing, to the bit."""
+        reach = drum_r - radius[i]
+        far = reach > 0.0
+        if far:
+            x = st.x_ref[i]
+            xp = st.x_prev[i]
+            lim = reach - 0.5 * skin - 1e-9 * drum_r
+            far = lim > 0.0 and x.dot(x) < lim * lim and xp.dot(xp) < (reach - 1e-9 * drum_r) ** 2
+        return ti.cast(0 if far else 1, ti.i8)
+
+    @ti.func
+    def contact(i, step, omega, xi, vi, ri, fi, rec: ti.template(), par: ti.template()):
+        torque = 0.0
+        power_n = 0.0
+        power_t = 0.0
+        r2 = xi.dot(xi)
+        reach2 = (drum_r - ri) ** 2
+        touching = r2 > reach2
+        was = touching
+        xp = xi
+        if ti.static(crossings and not rec):
+            xp = st.x_prev[i]
+            was = xp.dot(xp) > reach2
+        # Only grains touching the wall (now or at the last evaluation) pay for the square root.
+        if touching or was:
+            r = ti.sqrt(r2)
+            overlap = ri + r - drum_r
+            overlap_prev = overlap
+            if touching != was or ti.static(clamp_kinks):
+                overlap_prev = ri + ti.sqrt(xp.dot(xp)) - drum_r
+            nrm = ti.Vector([0.0, 1.0])
+            if r > TINY * drum_r:
+                nrm = -xi / r
+            p = -drum_r * nrm  # contact point on the wall
+            wall_v = omega * ti.Vector([-p[1], p[0]])
+            fw, ft, pn, pt = wall_contact(i, step, overlap, overlap_prev, ri, vi, nrm, wall_v,
+                                          DRUM, rec, par)
+            fi += fw
+            torque += -drum_r * ft
+            if ti.static(track):
+                power_n += pn
+                power_t += pt
+        return fi, torque, power_n, power_t
+
+    @ti.func
+    def force(i, step, omega, xi, xpi, vi, ri, fi, rec: ti.template(), par: ti.template()):
+        torque, power_n, power_t = 0.0, 0.0, 0.0
+        # Grains far from the drum until the next list build skip its test (``near``).
+        if st.near_drum[i] != 0:
+            fi, torque, power_n, power_t = contact(i, step, omega, xi, vi, ri, fi, rec, par)
+        return fi, torque, power_n, power_t
+
+    return Boundary(force=force, reads_prev=False, near=near)

@@ -1,0 +1,236 @@
+"""The force routines: a grain's listed pairs and boundaries, the crossing list, the whole sweep.
+
+Composed from the contact law (contacts/), the boundaries (boundaries/), the integrator's
+velocities and the list; shared by the serial step (kernels.py) and the parallel one
+(parallel/). Forces on grain i act along n (from the partner to i) and t = (−n_y, n_x).
+"""
+
+# No "from __future__ import annotations": Taichi reads ti.template() annotations as objects.
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import taichi as ti
+
+from tmill.engine.access import GrainAccess
+from tmill.engine.boundaries import Boundaries
+from tmill.engine.contacts import ContactLaw
+from tmill.engine.integrators import Integrator
+from tmill.engine.spec import Spec
+from tmill.engine.state import State
+
+TINY = 1e-12
+
+
+@dataclass(frozen=True)
+class Forces:
+    """``listed_pair(xi, ri, s)`` and ``pair_kinematics(...)``: a listed pair's distance test and
+    kinematics; ``grain_forces(i, step, omega, n_cross, rec, par)``: grain i's pairs and
+    boundaries; ``crossing(k)``: the crossing correction of crossing-list entry k;
+    ``forces(step, omega, rec)``: every grain, serially (see each function's docstring)."""
+
+    listed_pair: Callable
+    pair_kinematics: Callable
+    grain_forces: Callable
+    crossing: Callable
+    forces: Callable
+
+
+def make_forces(spec: Spec, st: State, access: GrainAccess, integ: Integrator,
+                contact: ContactLaw, bounds: Boundaries) -> Forces:
+    listed_pair, pair_kinematics = _make_pair_geometry(spec, st, access, integ)
+    grain_forces = _make_grain_forces(spec, st, access, integ, contact, bounds, listed_pair,
+                                      pair_kinematics)
+    crossing = _make_crossing(st, access, integ, contact, pair_kinematics)
+    forces = _make_sweep(spec, st, grain_forces, crossing)
+    return Forces(listed_pair=listed_pair, pair_kinematics=pair_kinematics,
+                  grain_forces=grain_forces, crossing=crossing, forces=forces)
+
+
+def _make_pair_geometry(spec: Spec, st: State, access: GrainAccess,
+                        integ: Integrator) -> tuple[Callable, Callable]:
+    radius, mass = st.radius, st.mass
+    pos, velocity = access.pos, integ.velocity
+    tangential = spec.tangential
+
+    @ti.func
+    def listed_pair(xi, ri, s):
+        """List slot s of a grain at ``xi`` with radius ``ri`` (cm): the partner j, the
+        centre offset d = x_i − x_j and |d|² (cm, cm²), R_i + R_j (cm) and whether the two
+        overlap — the one distance test every decision about the pair is taken from."""
+        j = st.nb_list[s]
+        d = xi - pos(j)
+        rsum = ri + radius[j]
+        dist2 = d.dot(d)
+        return j, d, dist2, rsum, dist2 < rsum * rsum
+
+    @ti.func
+    def pair_kinematics(xi, vi, ri, mi, j, d, dist2):
+        """Normal n (unit, from j to i), tangent t, overlap (cm), v_n and g_t (cm/s),
+        m_eff (g) and R_j (cm) of a pair with centre offset ``d`` = x_i − x_j (cm, |d|² =
+        ``dist2``); grain i's position, velocity (v_x, v_y, ω), radius and mass passed in."""
+        rj = radius[j]
+        rsum = ri + rj
+        dist = ti.sqrt(dist2)
+        # Coincident centres: any fixed normal keeps the force finite and pushes the pair
+        # apart deterministically.
+        nrm = ti.Vector([1.0, 0.0])
+        if dist > TINY * rsum:
+            nrm = d * (1.0 / dist)
+        vj = velocity(j)
+        mj = mass[j]
+        dv = ti.Vector([vi[0] - vj[0], vi[1] - vj[1]])
+        t = ti.Vector([-nrm[1], nrm[0]])
+        gt = 0.0
+        if ti.static(tangential):
+            gt = dv.dot(t) - (ri * vi[2] + rj * vj[2])
+        return nrm, t, rsum - dist, dv.dot(nrm), gt, mi * mj / (mi + mj), rj
+
+    return listed_pair, pair_kinematics
+
+
+def _make_grain_forces(spec: Spec, st: State, access: GrainAccess, integ: Integrator,
+                       contact: ContactLaw, bounds: Boundaries, listed_pair: Callable,
+                       pair_kinematics: Callable) -> Callable:
+    law, onset = contact.law, contact.onset
+    walls_of = bounds.walls_of
+    radius, mass = st.radius, st.mass
+    crossings = spec.crossing_correction
+    clamp_kinks = crossings and spec.clamp_normal
+    reads_prev = clamp_kinks or bounds.reads_prev
+    track = spec.track_dissipation
+
+    @ti.func
+    def grain_forces(i, step, omega, n_cross, rec: ti.template(), par: ti.template()):
+        """Grain i's listed pairs and boundaries at the current q, with ``rec`` for a frame
+        (pressures, contact list), else for a step (the list's touch flags kept up to
+        date; pairs whose overlap changed sign appended to the crossing list, which holds
+        ``n_cross`` pairs so far). The pairs' reactions are added to the partners'
+        st.force; grain i's own force starts from st.force[i] (what earlier grains' lists
+        added) and is returned — it stays in registers — with the drum torque on i
+        (dyn cm), the dissipation rates (erg/s; zero unless the ledger is tracked) and
+        the new ``n_cross``. ``par``: see ``GrainAccess.flag_overlap``."""
+        xi = access.pos(i)
+        xpi = xi
+        if ti.static(crossings and not rec and reads_prev):
+            xpi = st.x_prev[i]  # (the drum reads it only for grains near it)
+        vi = integ.velocity(i)
+        ri = radius[i]
+        mi = mass[i]
+        fi = st.force[i]
+        pi = 0.0
+        if ti.static(rec):
+            pi = st.pressure[i]
+        power_n = 0.0
+        power_t = 0.0
+        for s in range(st.nb_start[i], st.nb_start[i + 1]):
+            j, d, dist2, rsum, touching = listed_pair(xi, ri, s)
+            if touching:
+                nrm, t, overlap, vn, gt, meff, rj = pair_kinematics(xi, vi, ri, mi, j, d, dist2)
+                fn, ft, pn, pt = law(overlap, vn, gt, meff)
+                access.flag_overlap(step, i, overlap, ti.min(ri, rj), par)
+                if ti.static(rec):
+                    pi += fn
+                    st.pressure[j] += fn
+                    # F_N and F_T are symmetric under i ↔ j (n and t both flip), so the pair
+                    # is stored as (min, max) as the file format promises.
+                    access.record_contact(ti.min(i, j), ti.max(i, j), fn, ft)
+                if ti.static(clamp_kinks and not rec):
+                    dp = xpi - st.x_prev[j]
+                    dp2 = dp.dot(dp)
+                    if dp2 < rsum * rsum:  # touching before too (else: an onset)
+                        dfn, _dpn = onset(overlap, rsum - ti.sqrt(dp2), True, False, vn, meff)
+                        fn += dfn
+                f = fn * nrm + ft * t
+                fi += ti.Vector([f[0], f[1], -ri * ft])
+                # A plain load and store, not +=: in a parallel loop (the "strips" step) a
+                # field's += compiles to a compare-and-swap atomic per component.
+                st.force[j] = st.force[j] + ti.Vector([-f[0], -f[1], -rj * ft])
+                if ti.static(track):
+                    power_n += pn
+                    power_t += pt
+            if ti.static(crossings and not rec):
+                now = ti.cast(1 if touching else 0, ti.i8)
+                if st.nb_touch[s] != now:
+                    st.nb_touch[s] = now
+                    st.cross_i[n_cross] = i
+                    st.cross_j[n_cross] = j
+                    n_cross += 1
+        if ti.static(rec):
+            st.pressure[i] = pi
+        fi, torque, pn_w, pt_w = walls_of(i, step, omega, xi, xpi, vi, ri, fi, rec, par)
+        return fi, torque, power_n + pn_w, power_t + pt_w, n_cross
+
+    return grain_forces
+
+
+def _make_crossing(st: State, access: GrainAccess, integ: Integrator, contact: ContactLaw,
+                   pair_kinematics: Callable) -> Callable:
+    pos, velocity, onset = access.pos, integ.velocity, contact.onset
+    radius, mass = st.radius, st.mass
+
+    @ti.func
+    def crossing(k):
+        """The crossing correction of entry k of the crossing list (a pair whose overlap
+        changed sign since the previous force evaluation), added to both grains' st.force;
+        returns its dissipation rate (erg/s)."""
+        i, j = st.cross_i[k], st.cross_j[k]
+        xi, vi, ri = pos(i), velocity(i), radius[i]
+        d = xi - pos(j)
+        dist2 = d.dot(d)
+        rsum = ri + radius[j]
+        nrm, _t, overlap, vn, _gt, meff, _rj = pair_kinematics(xi, vi, ri, mass[i], j, d, dist2)
+        dp = st.x_prev[i] - st.x_prev[j]
+        overlap_prev = rsum - ti.sqrt(dp.dot(dp))
+        fn, pn = onset(overlap, overlap_prev, dist2 < rsum * rsum, True, vn, meff)
+        f = fn * nrm  # normal only: no torque
+        # Plain loads and stores, as in grain_forces (the strips step calls this in a
+        # parallel loop, where += would be an atomic).
+        st.force[i] = st.force[i] + ti.Vector([f[0], f[1], 0.0])
+        st.force[j] = st.force[j] + ti.Vector([-f[0], -f[1], 0.0])
+        return pn
+
+    return crossing
+
+
+def _make_sweep(spec: Spec, st: State, grain_forces: Callable, crossing: Callable) -> Callable:
+    n = spec.n
+    crossings, track = spec.crossing_correction, spec.track_dissipation
+
+    @ti.func
+    def clear_forces(rec: ti.template()):
+        for i in range(n):
+            st.force[i] = ti.Vector([0.0, 0.0, 0.0])
+            if ti.static(rec):  # pressures are a frame quantity: not summed while stepping
+                st.pressure[i] = 0.0
+        if ti.static(rec):
+            st.n_contacts[None] = 0
+
+    @ti.func
+    def forces(step, omega, rec: ti.template()):
+        """Forces and torques (st.force) at the current q; with ``rec`` also the pressures
+        and the contact list. Returns the drum torque on the grains (dyn cm) and the
+        normal and tangential dissipation rates (erg/s; zero unless the ledger is
+        tracked)."""
+        clear_forces(rec)
+        torque = 0.0
+        power_n = 0.0
+        power_t = 0.0
+        n_cross = 0
+        for i in range(n):
+            fi, torque_i, pn_i, pt_i, n_cross = grain_forces(i, step, omega, n_cross, rec, False)
+            st.force[i] = fi
+            torque += torque_i
+            if ti.static(track):
+                power_n += pn_i
+                power_t += pt_i
+        if ti.static(crossings and not rec):
+            # The pairs that crossed, in the order found: few per step, kept out of the loop
+            # above so its hot path stays as small as without the correction.
+            for k in range(n_cross):
+                pn = crossing(k)
+                if ti.static(track):
+                    power_n += pn
+        return torque, power_n, power_t
+
+    return forces
