@@ -6,7 +6,7 @@
 
 For each N (drum scaled to equal fill, as ``tmill bench``) tmill prepares the steady rotating state
 (Ω = 10 rad/s, dt = 5 µs, disc masses; cached like ``tmill bench``), exports that exact state with
-``tmill.bench.lammps`` and both codes run the same number of steps from it. Repeats alternate the
+``tmill.io.lammps`` and both codes run the same number of steps from it. Repeats alternate the
 order (tmill first, then LAMMPS first, ...) so that the noise of a shared machine falls on both;
 every repeat starts from the same state (tmill restores its checkpoint; LAMMPS reads the exported
 deck). tmill's time is the wall time of ``Simulation.run``; LAMMPS' is its "Loop time" (setup
@@ -31,6 +31,7 @@ LAMMPS runs on one core (OMP_NUM_THREADS=1, no mpirun); tmill with ``--threads``
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import datetime
 import json
 import math
@@ -47,6 +48,7 @@ import numpy as np
 
 from tmill.bench import lammps as lx
 from tmill.errors import TmillError
+from tmill.io import lammps as lio
 
 SKIN_FRACTIONS = (0.1, 0.2, 0.4, 0.8, 1.2, 1.6)  # × smallest radius, scanned by --skin auto
 
@@ -84,14 +86,14 @@ def prepared(n: int, arch: str, threads: int | None, step: str = "auto"):
     covers ``engine.parallel``, re-keyed: the state does not depend on it)."""
     from tmill.bench import speed
     from tmill.engine.simulation import Simulation, scene_digest
-    from tmill.scene import load_scene
 
     sim, prep = speed.prepared(n, arch, threads,
                                log=lambda msg: print("  " + msg, file=sys.stderr, flush=True))
     ckpt = sim.checkpoint()
     want = {"serial": False, "parallel": True}.get(step)
     if want is not None and bool(sim.spec.parallel) != want:
-        scene = load_scene(sim.scene.data, overrides={"engine.parallel": "on" if want else "off"})
+        engine = dataclasses.replace(sim.scene.engine, parallel="on" if want else "off")
+        scene = dataclasses.replace(sim.scene, engine=engine)  # same grains, the other step
         sim.close()
         sim = Simulation(scene, arch=arch, threads=threads)
         ckpt = {**ckpt, "digest": scene_digest(scene)}
@@ -114,14 +116,14 @@ def time_tmill(sim, ckpt, steps: int) -> float:
 
 def export(sim, steps: int, where: Path, **deck) -> Path:
     where.mkdir(parents=True, exist_ok=True)
-    lx.write_deck(where, sim.scene.data, lx.state_of_simulation(sim), steps, overwrite=True,
-                  title=f"{sim.scene.name}, N = {sim.scene.n}", **deck)
+    lio.write_deck(where, sim.scene, lio.state_of_simulation(sim), steps, overwrite=True,
+                   title=f"{sim.scene.name}, N = {sim.scene.n}", **deck)
     return where
 
 
 def static_wall_variant(deck_dir: Path) -> Path:
     """The same deck with a static ``fix wall/gran zcylinder`` drum (timing reference only)."""
-    text = (deck_dir / lx.DECK_NAME).read_text().splitlines()
+    text = (deck_dir / lio.DECK_NAME).read_text().splitlines()
     out = []
     for ln in text:
         if ln.startswith("fix             drum "):
@@ -171,7 +173,7 @@ def speed(n: int, args, lmp: str, work: Path) -> dict:
     us = lambda ts: 1e6 * statistics.median(ts) / steps  # noqa: E731
     ratios = [b / a for a, b in zip(t_tm, t_lx, strict=True)]
     res = {
-        "n": n, "diameter": float(sim.scene.drum_diameter), "steps": steps, "repeats": rep,
+        "n": n, "diameter": float(sim.scene.mill.diameter), "steps": steps, "repeats": rep,
         "tmill_us_per_step": us(t_tm), "tmill_us_min": 1e6 * min(t_tm) / steps,
         "lammps_us_per_step": us(t_lx), "lammps_us_min": 1e6 * min(t_lx) / steps,
         "ratio_median": statistics.median(ratios), "ratio_min": min(ratios),
@@ -201,8 +203,8 @@ def physics(args, lmp: str, work: Path) -> dict:
     n = args.physics_n
     sim, ckpt, _ = prepared(n, args.arch, args.threads)
     sc = sim.scene
-    data, inertia, omega = sc.data, sc.inertia, sc.drum_omega
-    start = lx.state_of_simulation(sim)
+    inertia, omega = sc.inertia, sc.drum_omega
+    start = lio.state_of_simulation(sim)
     every = args.physics_every
     total = int(round(args.physics_time / sc.dt))
     # LAMMPS starts its timestep at max(1, tmill step); dumps fall on multiples of dump_every.
@@ -231,13 +233,13 @@ def physics(args, lmp: str, work: Path) -> dict:
         if step == start.step + offset:
             continue  # the common initial state
         st = lx.dump_state(f, sc.radius, sc.mass, step - offset)
-        series["lammps"].append(lx.observables(data, st, inertia, omega))
+        series["lammps"].append(lx.observables(sc, st, inertia, omega))
         targets.append(step - offset)
     sim.steps_per_call = every
     t0 = time.perf_counter()
     for target in targets:
         sim.run_until(target)
-        series["tmill"].append(lx.observables(data, lx.state_of_simulation(sim), inertia, omega))
+        series["tmill"].append(lx.observables(sc, lio.state_of_simulation(sim), inertia, omega))
     t_t = time.perf_counter() - t0
     sim.close()
     mass = float(sc.mass.sum())
@@ -251,7 +253,7 @@ def physics(args, lmp: str, work: Path) -> dict:
         row["diff_sigma"] = (b - a) / math.hypot(sa, sb) if math.hypot(sa, sb) > 0 else 0.0
         row["rel_diff"] = (b - a) / abs(a) if a else float("nan")
         stats[key] = row
-    balance = {who: mass * sc.gravity * stats["x_cm"][who][0] for who in ("tmill", "lammps")}
+    balance = {who: mass * sc.gravity.g * stats["x_cm"][who][0] for who in ("tmill", "lammps")}
     # (3) head-on restitution of two discs
     head = head_on(lmp, work / "head_on", arch=args.arch, threads=args.threads)
     return {"n": n, "time_s": total * sc.dt, "samples": total // every, "every": every,
@@ -286,18 +288,17 @@ def head_on(lmp: str, where: Path, steps: int = 100, arch: str = "cpu", threads:
     sc = head_on_scene(**kw)
     v0 = float(sc.velocity[0, 0] - sc.velocity[1, 0])
     meff = float(sc.mass[0] * sc.mass[1] / sc.mass.sum())
-    exact = HeadOn(sc.contact["stiffness"], sc.contact["gamma_n"], meff, v0)
+    exact = HeadOn(sc.contact.stiffness, sc.contact.gamma_n, meff, v0)
     sim = Simulation(sc, arch=arch, threads=threads)
     sim.run(steps=steps)
     _, v = sim.kinematics()
     sim.close()
     e_t = float(v[1, 0] - v[0, 0]) / v0
-    lx.write_deck(where, sc.data, lx.state_of_scene(sc), steps, overwrite=True,
-                  dump_every=steps)
+    lio.write_deck(where, sc, lio.state_of_scene(sc), steps, overwrite=True, dump_every=steps)
     lx.run_lammps(where, lmp)
     f = lx.read_dump(where / "traj.dump")[-1][1]
     e_l = float(f["vx"][1] - f["vx"][0]) / v0
-    return {"tmill": e_t, "lammps": e_l, "exact": exact.restitution(sc.contact["clamp_normal"]),
+    return {"tmill": e_t, "lammps": e_l, "exact": exact.restitution(sc.contact.clamp_normal),
             "dt": sc.dt, "steps_per_contact": exact.contact_time() / sc.dt}
 
 

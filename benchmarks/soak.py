@@ -50,10 +50,11 @@ def main(argv: list[str] | None = None) -> int:
     scene = load_scene(args.scene)
     sim = Simulation(scene, threads=args.threads)
     sim.operations += guard_operations(sim)
-    R = 0.5 * scene.drum_diameter
+    R = scene.mill.radius
     block = max(1, args.steps // args.blocks)
     print(f"soak: {scene.name}, N = {scene.n}, Ω = {scene.drum_omega} rad/s, dt = {scene.dt:g} s, "
-          f"{args.steps} steps in blocks of {block} (settle {scene.settle_steps} steps at rest)")
+          f"{args.steps} steps in blocks of {block} "
+          f"(settle {scene.schedule.settle_steps} steps at rest)")
     print(f"{'step':>9} {'t (s)':>8} {'steps/s':>9} {'RSS MiB':>8} {'max |v| cm/s':>13} "
           f"{'max r/(R-a)':>11} {'E_kin erg':>11}  ok")
     ok, rss = True, []

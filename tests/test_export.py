@@ -10,14 +10,19 @@ import pytest
 
 from helpers import SCENES, assert_one_line_error
 from tmill.bench import lammps as lx
+from tmill.io import lammps as lio
 from tmill.scene import load_scene
 
 SMALL = SCENES / "tests" / "small-mill.toml"
 TWO = SCENES / "tests" / "two-discs.toml"
 LMP = lx.find_lmp()
-needs_lammps = pytest.mark.skipif(
-    LMP is None or not lx.lammps_info(LMP)["granular"],
-    reason="LAMMPS with the GRANULAR package is not installed (Debian: apt-get install lammps)")
+if LMP is None:
+    LAMMPS_MISSING = "LAMMPS not found (no lmp on PATH); install the Debian package lammps"
+elif not lx.lammps_info(LMP)["granular"]:
+    LAMMPS_MISSING = f"{LMP} has no GRANULAR package; install the Debian package lammps"
+else:
+    LAMMPS_MISSING = ""
+needs_lammps = pytest.mark.skipif(bool(LAMMPS_MISSING), reason=LAMMPS_MISSING)
 
 
 def lines(deck: str) -> list[str]:
@@ -43,7 +48,8 @@ def parse_data(text: str) -> dict[str, np.ndarray]:
 
 def test_deck_carries_the_scene_numbers():
     sc = load_scene(SMALL)
-    deck = lines(lx.input_deck(sc.data, lx.state_of_scene(sc), sc.total_steps))
+    sched = sc.schedule
+    deck = lines(lio.input_deck(sc, lio.state_of_scene(sc), sched.total_steps))
     for cmd in ("units cgs", "dimension 2", "atom_style sphere", "boundary f f p",
                 "comm_modify vel yes", "read_data tmill.data", "set type 1 density/disc 2.5",
                 "timestep 5e-06", "pair_style gran/hooke 8000000 0 800 3000 0.5 1",
@@ -59,17 +65,19 @@ def test_deck_carries_the_scene_numbers():
         next(c for c in deck if c.startswith("neighbor ")))]
     # The schedule: the drum rests while settling, then turns at Ω = 10 rad/s.
     runs = [int(c.split()[1]) for c in deck if c.startswith("run ")]
-    assert runs == [sc.settle_steps, sc.total_steps - sc.settle_steps]
+    assert runs == [sched.settle_steps, sched.total_steps - sched.settle_steps]
+    assert sched.phases(0, sched.total_steps) == [
+        (sched.settle_steps, 0.0), (sched.total_steps - sched.settle_steps, 10.0)]
     thetas = [c for c in deck if c.startswith("variable theta")]
     assert thetas[-2:] == ["variable theta equal 0.0",
-                           f"variable theta equal 10*(step-{sc.settle_steps})*dt"]
+                           f"variable theta equal 10*(step-{sched.settle_steps})*dt"]
 
 
 def test_deck_options_follow_the_scene():
     sc = load_scene(SMALL, overrides={"contact.clamp_normal": True, "contact.mu": 0.3,
                                       "gravity.g": 0.0, "mill.omega": -2.5,
                                       "run.settle_time": 0.0})
-    deck = lines(lx.input_deck(sc.data, lx.state_of_scene(sc), 100, skin=0.003))
+    deck = lines(lio.input_deck(sc, lio.state_of_scene(sc), 100, skin=0.003))
     law = "8000000 0 800 3000 0.3 1 limit_damping"
     assert f"pair_style gran/hooke {law}" in deck
     assert f"fix drum all wall/gran/region hooke {law} region drum" in deck
@@ -78,7 +86,7 @@ def test_deck_options_follow_the_scene():
     assert [c for c in deck if c.startswith("run ")] == ["run 100"]
     assert "variable theta equal -2.5*(step-0)*dt" in deck
     sphere = load_scene(TWO, overrides={"grains.mass_model": "sphere", "grains.density": 7.8})
-    deck = lines(lx.input_deck(sphere.data, lx.state_of_scene(sphere), 10))
+    deck = lines(lio.input_deck(sphere, lio.state_of_scene(sphere), 10))
     assert "set type 1 density 7.8" in deck and "fix integrate all nve/sphere" in deck
 
 
@@ -90,7 +98,7 @@ def test_straight_walls_and_free_boundaries():
         "integrator": {"dt": 1e-6},
         "run": {"settle_time": 0.0, "spinup_time": 0.0, "measure_time": 0.0},
     })
-    deck = lines(lx.input_deck(sc.data, lx.state_of_scene(sc), 10))
+    deck = lines(lio.input_deck(sc, lio.state_of_scene(sc), 10))
     s = repr(1 / 2**0.5)
     assert "region wall0 plane 0 0 0 0 1 0 side in" in deck
     assert f"region wall1 plane 1 0 0 -{s} {s} 0 side in" in deck
@@ -103,8 +111,8 @@ def test_data_file_round_trips_the_grains_exactly():
     rng = np.random.default_rng(1)
     vel = rng.normal(0, 10, (sc.n, 2))
     spin = rng.normal(0, 100, sc.n)
-    state = lx.ExportState(sc.position, vel, spin, sc.radius, sc.mass, step=1234)
-    d = parse_data(lx.data_file(sc.data, state))
+    state = lio.ExportState(sc.position, vel, spin, sc.radius, sc.mass, step=1234)
+    d = parse_data(lio.data_file(sc, state))
     a, v = d["atoms"], d["velocities"]
     assert d["n"] == sc.n
     np.testing.assert_array_equal(a[:, 0], np.arange(1, sc.n + 1))
@@ -116,7 +124,7 @@ def test_data_file_round_trips_the_grains_exactly():
     np.testing.assert_array_equal(v[:, [3, 4, 5]], 0.0)
     (xlo, xhi), (ylo, yhi), (zlo, zhi) = d["box"]
     assert xlo < -1.6 and xhi > 1.6 and ylo < -1.6 and yhi > 1.6 and zlo < 0 < zhi
-    deck = lines(lx.input_deck(sc.data, state, 5))
+    deck = lines(lio.input_deck(sc, state, 5))
     assert "reset_timestep 1234" in deck
 
 
@@ -126,7 +134,7 @@ def test_observables_agree_with_the_engine():
     sc = load_scene(SMALL, overrides={"run.settle_time": 0.0})
     sim = Simulation(sc)
     sim.run(steps=3000)
-    obs = lx.observables(sc.data, lx.state_of_simulation(sim), sc.inertia, sc.drum_omega)
+    obs = lx.observables(sc, lio.state_of_simulation(sim), sc.inertia, sc.drum_omega)
     s = sim.state()
     c = sim.contacts()
     sim.close()
@@ -234,10 +242,10 @@ def test_lammps_head_on_restitution_matches_tmill(tmp_path):
     _, v = sim.kinematics()
     sim.close()
     e_tmill = (v[1, 0] - v[0, 0]) / v0
-    deck = lx.input_deck(sc.data, lx.state_of_scene(sc), 100, dump_every=100)
+    deck = lio.input_deck(sc, lio.state_of_scene(sc), 100, dump_every=100)
     deck += "write_dump all custom masses.dump id mass radius modify sort id format float %.17g\n"
-    (tmp_path / lx.DECK_NAME).write_text(deck)
-    (tmp_path / lx.DATA_NAME).write_text(lx.data_file(sc.data, lx.state_of_scene(sc)))
+    (tmp_path / lio.DECK_NAME).write_text(deck)
+    (tmp_path / lio.DATA_NAME).write_text(lio.data_file(sc, lio.state_of_scene(sc)))
     run = lx.run_lammps(tmp_path, LMP)
     assert run.steps == [100] and run.atoms == 2
     f = lx.read_dump(tmp_path / "traj.dump")[-1][1]
@@ -260,8 +268,8 @@ def test_lammps_follows_tmill_in_the_turning_drum(tmp_path):
     sc = load_scene(SMALL, overrides={"run.settle_time": 0.0})
     sim = Simulation(sc)
     sim.run(steps=4000)
-    state = lx.state_of_simulation(sim)
-    lx.write_deck(tmp_path, sc.data, state, 50, dump_every=50)
+    state = lio.state_of_simulation(sim)
+    lio.write_deck(tmp_path, sc, state, 50, dump_every=50)
     lx.run_lammps(tmp_path, LMP)
     sim.run(steps=50)
     x, v = sim.kinematics()

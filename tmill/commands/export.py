@@ -12,8 +12,12 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from tmill.errors import TmillError
+
+if TYPE_CHECKING:
+    from tmill.scene import SceneConfig
 
 FORMATS = ("lammps",)
 
@@ -40,8 +44,39 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    from tmill.bench import lammps as lx
+    from tmill.io import lammps as lio
 
+    _check_args(args)
+    if args.from_run:
+        from tmill.io import RunFile
+
+        with RunFile(args.from_run) as rf:
+            if rf.n_frames == 0:
+                raise TmillError(f"{args.from_run}: the run file has no committed frames")
+            if not -rf.n_frames <= args.frame < rf.n_frames:
+                raise TmillError(f"--frame {args.frame}: the run has frames 0..{rf.n_frames - 1}")
+            scene: SceneConfig = rf.scene
+            state = lio.state_of_frame(rf.frame(args.frame))
+        title = f"{scene.name}, frame {args.frame % rf.n_frames} of {args.from_run}"
+    else:
+        from tmill.scene import load_scene, parse_override
+
+        overrides = dict(parse_override(o) for o in args.overrides)
+        scene = load_scene(args.scene, overrides=overrides)
+        state = lio.state_of_scene(scene)
+        title = scene.name
+    steps = args.steps if args.steps is not None else scene.schedule.remaining(state.step)
+    out = Path(args.out) if args.out else Path("lammps") / scene.name
+    deck, dat = lio.write_deck(out, scene, state, steps, overwrite=args.overwrite, skin=args.skin,
+                               dump_every=args.dump_every, title=title)
+    print(f"wrote {deck} and {dat}: {state.n} grains, {steps} steps of dt = "
+          f"{scene.dt:g} s from tmill step {state.step}; run with "
+          f"'cd {out} && lmp -in {deck.name}'")
+    return 0
+
+
+def _check_args(args: argparse.Namespace) -> None:
+    """Refuse contradictory or out-of-range options before anything is read."""
     if args.from_run and (args.scene or args.overrides):
         raise TmillError("--from-run takes the scene from the run file; drop SCENE and --set")
     if not args.from_run and not args.scene:
@@ -57,42 +92,3 @@ def main(args: argparse.Namespace) -> int:
         raise TmillError("--skin must be > 0 (cm)")
     if args.dump_every < 0:
         raise TmillError("--dump-every must be ≥ 0")
-
-    if args.from_run:
-        from tmill.io import RunFile
-
-        with RunFile(args.from_run) as rf:
-            if rf.n_frames == 0:
-                raise TmillError(f"{args.from_run}: the run file has no committed frames")
-            if not -rf.n_frames <= args.frame < rf.n_frames:
-                raise TmillError(f"--frame {args.frame}: the run has frames 0..{rf.n_frames - 1}")
-            data = rf.scene
-            state = lx.state_of_frame(rf.frame(args.frame))
-        name = str(data.get("name", Path(args.from_run).stem))
-        title = f"{name}, frame {args.frame % rf.n_frames} of {args.from_run}"
-    else:
-        from tmill.scene import load_scene, parse_override
-
-        overrides = dict(parse_override(o) for o in args.overrides)
-        scene = load_scene(args.scene, overrides=overrides)
-        data, state, name = scene.data, lx.state_of_scene(scene), scene.name
-        title = name
-    steps = args.steps if args.steps is not None else _remaining_steps(data, state.step)
-    out = Path(args.out) if args.out else Path("lammps") / name
-    deck, dat = lx.write_deck(out, data, state, steps, overwrite=args.overwrite, skin=args.skin,
-                              dump_every=args.dump_every, title=title)
-    print(f"wrote {deck} and {dat}: {state.n} grains, {steps} steps of dt = "
-          f"{float(data['integrator']['dt']):g} s from tmill step {state.step}; run with "
-          f"'cd {out} && lmp -in {deck.name}'")
-    return 0
-
-
-def _remaining_steps(data: dict, step: int) -> int:
-    """Steps left in the scene's schedule (settle + spin-up + measurement) after ``step``."""
-    dt = float(data["integrator"]["dt"])
-    run = data["run"]
-    steps = {k: int(round(float(run[k]) / dt)) for k in ("settle_time", "spinup_time",
-                                                           "measure_time", "frame_interval")}
-    every = max(1, steps["frame_interval"])
-    total = steps["settle_time"] + steps["spinup_time"] + steps["measure_time"] // every * every
-    return max(0, total - int(step))
