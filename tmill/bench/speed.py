@@ -56,7 +56,7 @@ def bench_scene(n: int, base: str | Path | None = None) -> Scene:
     probe = load_scene(base)
     rmin = float(probe.radius.min())
     m = float(probe.mass.min())
-    omega0 = (float(probe.contact["stiffness"]) / m) ** 0.5
+    omega0 = (float(probe.contact.stiffness) / m) ** 0.5
     guard = min(2.0, max(0.5, 2.0 * (2 * 981.0 * d) ** 0.5 / (omega0 * rmin)))
     return load_scene(base, overrides={
         "grains.count": n, "mill.diameter": d, "run.settle_time": settle,

@@ -3,9 +3,9 @@
 One step, in this fixed order: predict every grain → if some grain moved more than 0.45 × skin
 since the last build, rebuild the Verlet list at the predicted positions → forces (grain pairs,
 drum, straight walls, gravity), with the crossing correction for contacts that started or ended
-since the previous force evaluation (contacts/crossing.py; ``x_prev`` holds the positions of that evaluation)
-→ correct every grain → guards (NaN; overlaps are checked where they are computed). Inside one call
-the corrector of a step and the predictor of the next run in one pass over the grains. ``advance``
+since the previous force evaluation (contacts/crossing.py; ``x_prev`` holds the positions of
+that evaluation) → correct every grain → guards (NaN; overlaps are checked where they are
+computed). Inside one call the corrector of a step and the predictor of the next run in one pass over the grains. ``advance``
 runs K such steps in one serial kernel call: at N ≲ 10⁴ on a CPU the ~20 µs launch cost of a kernel
 would otherwise dominate, and a serial loop makes the force summation order, hence the result,
 bitwise reproducible. Large N and GPUs take the parallel step instead (parallel/), built from

@@ -10,6 +10,8 @@ The list itself is written per grain at its offset, in the serial build's order.
 
 # No "from __future__ import annotations": Taichi reads kernel annotations as objects.
 
+from collections.abc import Callable
+
 import taichi as ti
 
 from tmill.engine.kernels import StepParts
@@ -37,32 +39,40 @@ class TransposedList:
 
 def make_parallel_build(spec: Spec, st: State, parts: StepParts, tr: TransposedList | None,
                         fb: ti.FieldsBuilder):
-    """Return the ``build()`` Taichi function (grid, permutation, list, and the transpose
-    unless ``tr`` is None) and the scratch fields it placed in ``fb``."""
-    n, ncells, capacity = spec.n, spec.n_cells, spec.nb_capacity
-    ncy = spec.ncy
-    nb = parts.neighbours
-    cell_of, partners, permute, pos = nb.cell_of, nb.partners, nb.permute, parts.access.pos
-    sort = spec.spatial_sort
-    touched, near_drum = nb.touched, nb.near_drum
-    has_near = near_drum is not None
-    crossings = spec.crossing_correction
-    transpose = tr is not None
-    serial_scan = spec.parallel == "strips"  # the CPU scheme
+    """Return the ``build(may_sort)`` Taichi function (grid, permutation, list, and the
+    transpose unless ``tr`` is None) and the scratch fields it placed in ``fb``."""
+    n, ncells = spec.n, spec.n_cells
     cell_id, nb_count = ti.field(ti.i32), ti.field(ti.i32)
     found = ti.field(ti.i32)  # per grain, its first SCRATCH partners
     blocks = ti.field(ti.i32)
     fb.dense(ti.i, n).place(cell_id, nb_count)
     fb.dense(ti.i, n * SCRATCH).place(found)
     fb.dense(ti.i, (max(ncells, n) + SCAN_BLOCK - 1) // SCAN_BLOCK + 1).place(blocks)
+    scan = _make_scan(blocks, serial=spec.parallel == "strips")
+    grid = _make_grid(spec, st, parts, scan, cell_id)
+    verlet = _make_list(spec, st, parts, scan, nb_count, found)
+    has_transpose = tr is not None
+    transpose = _make_transpose(spec, st, scan, tr) if has_transpose else None
 
     @ti.func
+    def build(may_sort):
+        grid(may_sort)
+        verlet()
+        if ti.static(has_transpose):
+            transpose()
+
+    return build, (cell_id, nb_count, found, blocks)
+
+
+def _make_scan(blocks, serial: bool) -> Callable:
+    @ti.func
     def scan(count: ti.template(), start: ti.template(), m: ti.template()):
-        """start[k] = Σ_{l<k} count[l] for k ≤ m (``m`` a Python int). Serial on CPUs: there
-        Taichi gives each thread at least 512 iterations of a parallel loop, so the block loops
-        (m / 1024 iterations) would run on one thread anyway, after a thread wake-up each."""
+        """start[k] = Σ_{l<k} count[l] for k ≤ m (``m`` a Python int). Serial on CPUs
+        (``serial``): there Taichi gives each thread at least 512 iterations of a parallel
+        loop, so the block loops (m / 1024 iterations) would run on one thread anyway, after a
+        thread wake-up each."""
         nblocks = ti.static((m + SCAN_BLOCK - 1) // SCAN_BLOCK)
-        if ti.static(serial_scan):
+        if ti.static(serial):
             ti.loop_config(serialize=True)
             for _ in range(1):
                 running = 0
@@ -95,19 +105,30 @@ def make_parallel_build(spec: Spec, st: State, parts: StepParts, tr: TransposedL
                 start[k] = running
                 running += count[k]
 
-    @ti.func
-    def sort_range(a: ti.template(), lo, hi):
-        """Insertion sort of a[lo:hi] (ranges of a few entries)."""
-        for k in range(lo + 1, hi):
-            v = a[k]
-            m = k
-            while m > lo and a[m - 1] > v:
-                a[m] = a[m - 1]
-                m -= 1
-            a[m] = v
+    return scan
+
+
+@ti.func
+def sort_range(a: ti.template(), lo, hi):
+    """Insertion sort of a[lo:hi] (ranges of a few entries)."""
+    for k in range(lo + 1, hi):
+        v = a[k]
+        m = k
+        while m > lo and a[m - 1] > v:
+            a[m] = a[m - 1]
+            m -= 1
+        a[m] = v
+
+
+def _make_grid(spec: Spec, st: State, parts: StepParts, scan: Callable, cell_id) -> Callable:
+    n, ncells, ncy = spec.n, spec.n_cells, spec.ncy
+    cell_of, permute, pos = parts.neighbours.cell_of, parts.neighbours.permute, parts.access.pos
+    sort = spec.spatial_sort
 
     @ti.func
-    def build(may_sort):
+    def grid(may_sort):
+        """Bin the grains at their current positions (atomic counts, a scan, atomic slots
+        sorted within each cell) and, on a sorting build, permute them into cell order."""
         for c in range(ncells):
             st.cell_count[c] = 0
         for i in range(n):
@@ -126,8 +147,23 @@ def make_parallel_build(spec: Spec, st: State, parts: StepParts, tr: TransposedL
             sort_range(st.cell_grains, st.cell_start[c], st.cell_start[c + 1])
         if ti.static(sort):
             permute(may_sort and st.rebuilds[None] % SORT_EVERY == 0)
-        # One search per grain: its first SCRATCH partners are kept, in list order, and
-        # copied to the list once the offsets are known; a grain with more searches again.
+
+    return grid
+
+
+def _make_list(spec: Spec, st: State, parts: StepParts, scan: Callable, nb_count,
+               found) -> Callable:
+    n, capacity = spec.n, spec.nb_capacity
+    nb = parts.neighbours
+    partners, touched, near_drum = nb.partners, nb.touched, nb.near_drum
+    has_near = near_drum is not None
+    crossings = spec.crossing_correction
+
+    @ti.func
+    def verlet():
+        """One search per grain: its first SCRATCH partners are kept, in list order, and
+        copied to the list once the offsets are known; a grain with more searches again. A
+        list beyond the capacity is the serial build's fault record."""
         for i in range(n):
             nb_count[i] = partners(i, i * SCRATCH, True, found, (i + 1) * SCRATCH, False)
         scan(nb_count, st.nb_start, n)
@@ -156,18 +192,27 @@ def make_parallel_build(spec: Spec, st: State, parts: StepParts, tr: TransposedL
                     st.fault_grain[None] = first
                 st.nb_start[n] = capacity
             st.rebuilds[None] += 1
-        if ti.static(transpose):
-            for j in range(n):
-                tr.count[j] = 0
-            for s in range(st.nb_start[n]):
-                ti.atomic_add(tr.count[st.nb_list[s]], 1)
-            scan(tr.count, tr.start, n)
-            for j in range(n):
-                tr.count[j] = 0
-            for s in range(st.nb_start[n]):
-                j = st.nb_list[s]
-                tr.slots[tr.start[j] + ti.atomic_add(tr.count[j], 1)] = s
-            for j in range(n):
-                sort_range(tr.slots, tr.start[j], tr.start[j + 1])
 
-    return build, (cell_id, nb_count, found, blocks)
+    return verlet
+
+
+def _make_transpose(spec: Spec, st: State, scan: Callable, tr: TransposedList) -> Callable:
+    n = spec.n
+
+    @ti.func
+    def transpose():
+        """The transposed list: each grain's slots that name it as the partner, ascending."""
+        for j in range(n):
+            tr.count[j] = 0
+        for s in range(st.nb_start[n]):
+            ti.atomic_add(tr.count[st.nb_list[s]], 1)
+        scan(tr.count, tr.start, n)
+        for j in range(n):
+            tr.count[j] = 0
+        for s in range(st.nb_start[n]):
+            j = st.nb_list[s]
+            tr.slots[tr.start[j] + ti.atomic_add(tr.count[j], 1)] = s
+        for j in range(n):
+            sort_range(tr.slots, tr.start[j], tr.start[j + 1])
+
+    return transpose
