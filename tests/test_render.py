@@ -1,9 +1,11 @@
 """Tests of tmill.render: pixel tests on synthetic frames for both backends, fallback, video, CLI.
 
 Both backends run in this one process: a GGUI window and ``ti.GUI`` coexist (checked here), and a
-second GGUI window (another size) can be created after the first. The real no-Vulkan fallback runs
-in a fresh interpreter (``subprocess``; never fork a process that has started Taichi) with the
-Vulkan loader pointed at a missing driver manifest.
+second GGUI window (another size) can be created after the first. Tests that need GGUI are marked
+``ggui`` and skip where no Vulkan device can be created (tests/conftest.py); the legacy backend
+and the fallback run everywhere. The real no-Vulkan fallback runs in a fresh interpreter
+(``subprocess``; never fork a process that has started Taichi) with the Vulkan loader pointed at a
+missing driver manifest.
 
 Colour tolerance: 2 levels of 255 per channel at a disc's centre. Both backends are handed the
 scale's exact 8-bit colour; GGUI returns it exactly (8-bit UNORM swap chain) and ``ti.GUI`` returns
@@ -35,10 +37,11 @@ from tmill.render import (
     make_caption,
     outline_width,
     render_frame,
+    render_frames,
 )
 
 SIZE = 320
-BACKENDS = ["ggui", "legacy"]
+BACKENDS = [pytest.param("ggui", marks=pytest.mark.ggui), "legacy"]
 TOL = 2  # colour levels of 255, see module docstring
 DARK = 90  # "dark": every channel below this (the darkest grain colour, viridis' bottom, is 84+)
 
@@ -147,6 +150,7 @@ def test_background_and_drum(picture):
     assert np.abs(got - np.array(DRUM_COLOUR)).max() <= 40, got
 
 
+@pytest.mark.ggui
 def test_backends_agree():
     frame = synthetic_frame()
     a = Renderer(SIZE, "ggui").render(frame, BONDS, caption=make_caption(frame, "synthetic"))
@@ -230,24 +234,14 @@ def test_forced_fallback_notice_once(monkeypatch, capsys):
     assert np.abs(pixel(img, view.to_image(frame.position[k])) - want).max() <= TOL
 
 
-def test_real_fallback_without_vulkan(tmp_path):
-    """No Vulkan driver at all (fresh interpreter): auto falls back to legacy and says so once."""
-    code = """
+# The start of a fresh-interpreter snippet: one bold grain in a drum, as frame f.
+FRESH_FRAME = """
         import numpy as np
         from tmill.frame import Contacts, Frame
         from tmill.render import Renderer
         f = Frame(0, 0.0, np.zeros((1, 2)), np.array([0.5]), np.array([2e3]), Contacts.empty(),
                   drum_diameter=8.0)
-        for _ in range(2):
-            r = Renderer(64)
-            img = r.render(f)
-        print("BACKEND", r.backend, img.shape)
-        """
-    none = str(tmp_path / "none.json")
-    res = _run_fresh(code, tmp_path, VK_ICD_FILENAMES=none, VK_DRIVER_FILES=none)
-    assert res.returncode == 0, res.stderr
-    assert "BACKEND legacy (64, 64, 3)" in res.stdout
-    assert res.stderr.count("GGUI unavailable") == 1
+"""
 
 
 def _run_fresh(code: str, cwd: Path, **env: str) -> subprocess.CompletedProcess:
@@ -258,16 +252,36 @@ def _run_fresh(code: str, cwd: Path, **env: str) -> subprocess.CompletedProcess:
                           capture_output=True, text=True, timeout=120)
 
 
+def test_real_fallback_without_vulkan(tmp_path):
+    """No Vulkan driver at all (fresh interpreter): every way in falls back to legacy, says so once,
+    and rendering imports no tmill.analysis (the renderer draws the bonds it is given)."""
+    code = FRESH_FRAME + """
+        import sys
+        from pathlib import Path
+        from tmill.render import live_renderer, render_frames
+        for _ in range(2):
+            r = Renderer(64)
+            img = r.render(f)
+        print("BACKEND", r.backend, img.shape, render_frames([f], lambda im: None, size=64))
+        sink, on_frame = live_renderer(None, "x", size=64, png_dir=Path("png"))
+        on_frame(f)
+        sink.close()
+        print("LIVE", on_frame.backend, sorted(m for m in sys.modules if "tmill.analysis" in m))
+        """
+    none = str(tmp_path / "none.json")
+    res = _run_fresh(code, tmp_path, VK_ICD_FILENAMES=none, VK_DRIVER_FILES=none)
+    assert res.returncode == 0, res.stderr
+    assert "BACKEND legacy (64, 64, 3) legacy" in res.stdout
+    assert "LIVE legacy []" in res.stdout
+    assert res.stderr.count("GGUI unavailable") == 1
+
+
+@pytest.mark.ggui
 def test_ggui_sizes_switch_and_exit_cleanly(tmp_path):
     """Renderers of different sizes take turns with the one GGUI window; the process exits with
     status 0 (two live GGUI windows segfault at exit) and leaves no imgui.ini behind."""
     res = _run_fresh(
-        """
-        import numpy as np
-        from tmill.frame import Contacts, Frame
-        from tmill.render import Renderer
-        f = Frame(0, 0.0, np.zeros((1, 2)), np.array([0.5]), np.array([2e3]), Contacts.empty(),
-                  drum_diameter=8.0)
+        FRESH_FRAME + """
         for size in (160, 64, 160):
             r = Renderer(size, "ggui")
             img = r.render(f)
@@ -287,7 +301,7 @@ def test_mp4_and_png_sink(tmp_path, renderer):
     mp4, pngs = tmp_path / "v.mp4", tmp_path / "png"
     with FrameSink(mp4, pngs, fps=24) as sink:
         for f in frames:
-            sink.add(render_frame(renderer, f, "synthetic", chains=False))
+            sink.add(render_frame(renderer, f, "synthetic"))
     assert mp4.exists() and not (tmp_path / "v.part.mp4").exists()
     import imageio.v2 as imageio
 
@@ -327,24 +341,42 @@ def test_layout_draw_order():
     assert np.allclose(fills[~bold], r_px[~bold]) and (fills[bold] < r_px[bold]).all()
 
 
-def test_chain_bonds_from_analysis(renderer):
-    """render_frame asks tmill.analysis.chains for bonds: a straight loaded triple is a chain."""
-    pytest.importorskip("tmill.analysis.chains")
-    from tmill.render import chain_bonds
+def test_bonds_from_the_caller(renderer):
+    """The renderer draws the bonds it is handed (array or bonds_of callable); the CLI's chain
+    rule is the paper's (tmill.analysis.chains defaults): a straight loaded triple is a chain."""
+    from tmill.commands.render import chain_rule
 
     pos = np.array([[-0.6, 0.0], [0.0, 0.0], [0.6, 0.0], [0.0, 2.0]])
     contacts = Contacts(np.array([0, 1], np.int32), np.array([1, 2], np.int32),
                         np.array([2000.0, 2000.0]), np.zeros(2))
     frame = Frame(0, 0.0, pos, np.full(4, 0.3), np.array([2000.0, 4000.0, 2000.0, 5.0]),
                   contacts, drum_diameter=8.0)
-    bonds = chain_bonds(frame)
-    assert bonds is not None
+    bonds = chain_rule()(frame)
     assert {tuple(sorted(b)) for b in bonds.tolist()} == {(0, 1), (1, 2)}
-    img = render_frame(renderer, frame, "chain")
+    assert chain_rule(False) is None
     view = renderer.view(frame)
     # The gap between grains 0 and 1 is only the overlap region; probe the line on grain 1's fill.
     probe = view.to_image(np.array([0.15, 0.0]))
-    assert pixel(img, probe).max() < DARK
+    for given in (bonds, lambda f: bonds):
+        assert pixel(render_frame(renderer, frame, "chain", given), probe).max() < DARK
+    plain = render_frame(renderer, frame, "chain")  # no bonds given: no lines
+    want = DEFAULT_SCALE.rgb8(frame.pressure[1]).astype(int)
+    assert np.abs(pixel(plain, probe) - want).max() <= TOL
+
+
+def test_render_frames_one_loop(renderer):
+    """render_frames: per frame the caption (scene name or callable) and bonds_of, images in order
+    to a callback, the backend's name back; no frames, no renderer."""
+    frames = [synthetic_frame(time=0.1 * k) for k in range(3)]
+    seen, images = [], []
+    backend = render_frames(frames, images.append, size=SIZE, backend=renderer.backend,
+                            caption="synthetic", bonds_of=lambda f: seen.append(f.time) or BONDS)
+    assert backend == renderer.backend and seen == [0.0, 0.1, 0.2]
+    want = [renderer.render(f, BONDS, make_caption(f, "synthetic")) for f in frames]
+    assert all(np.array_equal(a, b) for a, b in zip(images, want, strict=True))
+    render_frames(frames[:1], images.append, SIZE, renderer.backend, caption=lambda f: "")
+    assert np.array_equal(images[-1], renderer.render(frames[0], caption=""))
+    assert render_frames([], images.append, backend="ggui") is None
 
 
 # ---------------------------------------------------------------------------------------------
@@ -354,11 +386,13 @@ def test_chain_bonds_from_analysis(renderer):
 @pytest.fixture(scope="module")
 def run_file(tmp_path_factory):
     from tmill.io.runfile import RunMeta, RunWriter
+    from tmill.scene import resolve
 
     path = tmp_path_factory.mktemp("run") / "synthetic.h5"
     f0 = synthetic_frame()
-    scene = {"mill": {"diameter": 8.0, "omega": 2.0}}
-    meta = RunMeta(scene=scene, scene_name="synthetic-omega02", dt=1e-5)
+    scene = resolve({"name": "synthetic-omega02", "grains": {"count": f0.n},
+                     "mill": {"diameter": 8.0, "omega": 2.0}})
+    meta = RunMeta(scene=scene)
     static = {"radius": f0.radius, "mass": np.ones(f0.n), "inertia": np.ones(f0.n)}
     with RunWriter(path, meta, static) as w:
         for k in range(6):
@@ -427,18 +461,26 @@ def test_live_renderer(tmp_path):
     from tmill.render import live_renderer
 
     out = tmp_path / "live.mp4"
-    sink, on_frame = live_renderer(out, "synthetic", size=160, backend="legacy")
+    calls = []
+    sink, on_frame = live_renderer(out, "synthetic", size=160, backend="legacy",
+                                   bonds_of=lambda f: calls.append(f.time) or BONDS)
+    assert on_frame.renderer is None  # created at the first frame, after the engine's ti.init
     try:
         for k in range(3):
             on_frame(synthetic_frame(time=0.1 * k))
     finally:
         sink.close()
+    assert calls == [0.0, 0.1, 0.2] and on_frame.backend == "legacy"
     import imageio.v2 as imageio
 
     with imageio.get_reader(out, format="FFMPEG") as reader:
         assert sum(1 for _ in reader) == 3
     with pytest.raises(TmillError):
         live_renderer(out, "synthetic")  # exists
+    for bad in ({"size": 100}, {"backend": "opengl"}):  # refused before any file is made
+        with pytest.raises(RenderError):
+            live_renderer(tmp_path / "never.mp4", "synthetic", png_dir=tmp_path / "p", **bad)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["live.mp4"]
 
 
 def test_run_render_matches_offline_render(tmp_path):

@@ -361,22 +361,26 @@ def render_snapshots(runs: Sequence[Path], out: Path, size: int = 800) -> list[P
     from tmill.io.runfile import RunFile
 
     try:
-        from tmill.render import Renderer, render_frame
+        from tmill.render import render_frames
     except ImportError as exc:
         raise TmillError(f"renderer not available ({exc}); snapshots skipped") from None
     from matplotlib.image import imsave
 
+    from tmill.analysis.chains import ForceChains
+
+    chains = ForceChains()  # the paper's rule: its defaults
     out.mkdir(parents=True, exist_ok=True)
     paths = []
-    with Renderer(size=size) as renderer:
-        for run in runs:
-            with RunFile(run) as rf:
-                frame = rf.frame(-1)
-                name = str(rf.meta.get("scene_name") or run.stem)
-            image = np.asarray(render_frame(renderer, frame, name))
-            p = out / f"{run.stem}.png"
-            imsave(p, image)
-            paths.append(p)
+    for run in runs:
+        with RunFile(run) as rf:
+            frame = rf.frame(-1)
+            name = str(rf.meta.get("scene_name") or run.stem)
+        images: list[np.ndarray] = []
+        render_frames([frame], images.append, size=size, caption=name,
+                      bonds_of=lambda f: chains.compute_frame(f).bonds)
+        p = out / f"{run.stem}.png"
+        imsave(p, np.asarray(images[0]))
+        paths.append(p)
     return paths
 
 

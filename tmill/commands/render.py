@@ -9,9 +9,16 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from tmill.errors import TmillError
+
+if TYPE_CHECKING:
+    import numpy as np
+
+    from tmill.frame import Frame
 
 
 class RenderArgError(TmillError):
@@ -83,10 +90,21 @@ def nearest_frame(times, t: float) -> int:
     return int(np.argmin(np.abs(times - t)))
 
 
-def main(args: argparse.Namespace) -> int:
-    from tmill.io import RunFile
-    from tmill.render import FrameSink, Renderer, check_size, render_frame
-    from tmill.render.video import check_output, write_png
+def chain_rule(enabled: bool = True) -> Callable[[Frame], np.ndarray] | None:
+    """``bonds_of(frame)``: (B, 2) chain bonds by the paper's rule (1000 dyn, 0.85, collinear),
+    from :class:`tmill.analysis.chains.ForceChains`'s defaults; None when not ``enabled``."""
+    if not enabled:
+        return None
+    from tmill.analysis.chains import ForceChains
+
+    chains = ForceChains()
+    return lambda frame: chains.compute_frame(frame).bonds
+
+
+def check_args(args: argparse.Namespace) -> tuple[int, Path | None]:
+    """The frame side (pixels) and ``--out`` path, after refusing bad combinations of options."""
+    from tmill.render import check_size
+    from tmill.render.video import check_output
 
     size = check_size(args.size)
     out = Path(args.out) if args.out else None
@@ -105,7 +123,15 @@ def main(args: argparse.Namespace) -> int:
             )
         if not args.fps > 0:
             raise RenderArgError(f"--fps {args.fps:g}: must be positive")
+    return size, out
 
+
+def main(args: argparse.Namespace) -> int:
+    from tmill.io import RunFile
+    from tmill.render import FrameSink, render_frames
+    from tmill.render.video import write_png
+
+    size, out = check_args(args)
     with RunFile(args.run) as run:
         if run.n_frames == 0:
             raise RenderArgError(f"{args.run}: the run has no committed frames to render")
@@ -115,24 +141,24 @@ def main(args: argparse.Namespace) -> int:
             print(f"tmill render: note: {args.run} has no contact lists; no chain lines",
                   file=sys.stderr)
             chains = False
+        draw = dict(size=size, backend=args.backend, caption=scene_name,
+                    bonds_of=chain_rule(chains))
         if args.snapshot is not None:
             k = nearest_frame(run.time, args.snapshot)
-            with Renderer(size, args.backend) as renderer:
-                image = render_frame(renderer, run.frame(k), scene_name, chains=chains)
-            write_png(out, image, overwrite=args.overwrite)
+            images = []
+            backend = render_frames([run.frame(k)], images.append, **draw)
+            write_png(out, images[0], overwrite=args.overwrite)
             print(f"wrote {out}: frame {k} (t = {run.time[k]:.4f} s), {size}×{size}, "
-                  f"{renderer.backend} backend")
+                  f"{backend} backend")
             return 0
 
         frames = parse_frames(args.frames, run.n_frames)
         png_dir = Path(args.png) if args.png else None
         t0 = time.perf_counter()
-        with FrameSink(out, png_dir, fps=args.fps, overwrite=args.overwrite) as sink, \
-                Renderer(size, args.backend) as renderer:
-            for k in frames:
-                sink.add(render_frame(renderer, run.frame(k), scene_name, chains=chains))
+        with FrameSink(out, png_dir, fps=args.fps, overwrite=args.overwrite) as sink:
+            backend = render_frames((run.frame(k) for k in frames), sink, **draw)
         wall = time.perf_counter() - t0
     targets = " and ".join(str(p) for p in (out, png_dir) if p is not None)
-    print(f"wrote {targets}: {len(frames)} frames, {size}×{size}, {renderer.backend} backend, "
+    print(f"wrote {targets}: {len(frames)} frames, {size}×{size}, {backend} backend, "
           f"{len(frames) / max(wall, 1e-9):.1f} frames/s")
     return 0

@@ -46,10 +46,12 @@ def main(args: argparse.Namespace) -> int:
     sink = None
     on_frame = None
     if args.render:
+        from tmill.commands.render import chain_rule
         from tmill.render import live_renderer  # the renderer owns its sink and caption logic
 
         sink, on_frame = live_renderer(Path(args.render), scene_name=(scene.name if scene else
-                                       out.stem), overwrite=args.overwrite)
+                                       out.stem), overwrite=args.overwrite,
+                                       bonds_of=chain_rule())
     try:
         report = runner.execute(scene, out, overwrite=args.overwrite, resume=bool(args.resume),
                                 progress=progress, arch=args.arch, threads=args.threads,

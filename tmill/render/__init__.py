@@ -10,18 +10,23 @@ Two backends draw the same :class:`DrawList`: ``"ggui"`` (Taichi GGUI offscreen 
 Vulkan; lavapipe on a CPU-only machine) and ``"legacy"`` (``ti.GUI(show_gui=False)``, software,
 no Vulkan). ``"auto"`` tries GGUI and falls back to legacy once, with one notice on stderr.
 
-Importing this package imports neither Taichi nor Pillow; backends are loaded by :class:`Renderer`.
-Typical use (this is also what ``tmill run SCENE --render FILE.mp4`` does)::
+The renderer draws what it is given: force-chain bonds come from the caller, as a (B, 2) array or
+a ``bonds_of(frame)`` callable (the paper's rule: ``tmill.analysis.chains.ForceChains``).
 
-    with Renderer(size=800) as r, FrameSink(Path("renders/x.mp4"), None, fps=30) as sink:
-        for frame in run.frames():
-            sink.add(render_frame(r, frame, scene_name))
+Importing this package imports neither Taichi nor Pillow; backends are loaded by :class:`Renderer`.
+Every sequence of frames goes through :class:`FrameLoop` (``tmill render``, ``tmill paper``'s
+snapshots through :func:`render_frames`; ``tmill run --render`` through :func:`live_renderer`)::
+
+    chains = ForceChains()
+    with FrameSink(Path("renders/x.mp4"), None, fps=30) as sink:
+        render_frames(run.frames(), sink, size=800, caption=scene_name,
+                      bonds_of=lambda f: chains.compute_frame(f).bonds)
 """
 
 from __future__ import annotations
 
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Protocol
@@ -36,7 +41,9 @@ from tmill.render.video import FrameSink
 __all__ = [
     "BACKENDS",
     "DEFAULT_SCALE",
+    "BondsOf",
     "DrawList",
+    "FrameLoop",
     "FrameSink",
     "PressureScale",
     "RenderError",
@@ -45,6 +52,7 @@ __all__ = [
     "live_renderer",
     "make_caption",
     "render_frame",
+    "render_frames",
 ]
 
 #: Backend names accepted by :class:`Renderer` (and ``tmill render --backend``).
@@ -60,6 +68,10 @@ DRUM_COLOUR = (70, 70, 70)
 INK = (0, 0, 0)
 
 MIN_SIZE, MAX_SIZE = 64, 4096
+
+#: A caller's rule for a frame's force-chain bonds: (B, 2) int grain indices, or None for none.
+#: The renderer draws what it is given; the chain rule lives in :mod:`tmill.analysis.chains`.
+BondsOf = Callable[[Frame], np.ndarray | None]
 
 
 class RenderError(TmillError):
@@ -77,6 +89,13 @@ def check_size(size: int) -> int:
             f"between {MIN_SIZE} and {MAX_SIZE} pixels (H.264 needs whole macro blocks); try 800"
         )
     return size
+
+
+def check_backend(backend: str) -> str:
+    """Return ``backend`` if it is one of :data:`BACKENDS`, else raise :class:`RenderError`."""
+    if backend not in BACKENDS:
+        raise RenderError(f"--backend {backend!r}: choose one of {', '.join(BACKENDS)}")
+    return backend
 
 
 @dataclass(frozen=True)
@@ -255,21 +274,18 @@ def _notice_fallback(reason: str) -> None:
 
 def open_backend(size: int, backend: str = "auto") -> Backend:
     """Create the backend named ``backend`` for ``size`` × ``size`` frames."""
-    if backend not in BACKENDS:
-        raise RenderError(f"--backend {backend!r}: choose one of {', '.join(BACKENDS)}")
-    if backend in ("auto", "ggui"):
+    if check_backend(backend) in ("auto", "ggui"):
         from tmill.render import ggui
 
         try:
             return ggui.GGUIBackend(size)
         except RuntimeError as exc:
             # Taichi raises RuntimeError("Vulkan must be available for GGUI") when no Vulkan
-            # instance or device can be created; anything else from here is also a reason to
-            # fall back rather than to fail, since the legacy picture is the same.
+            # loader, driver or device can be had; legacy draws the same picture, so fall back.
             if backend == "ggui":
                 raise RenderError(
-                    f"GGUI backend unavailable ({exc}); install mesa-vulkan-drivers and "
-                    "libvulkan1, or pass --backend legacy"
+                    f"GGUI backend unavailable ({exc}); install a Vulkan driver (Debian: "
+                    "mesa-vulkan-drivers) or pass --backend legacy"
                 ) from None
             _notice_fallback(str(exc))
     from tmill.render import legacy
@@ -331,30 +347,89 @@ def make_caption(frame: Frame, scene_name: str) -> str:
     return "\n".join(lines)
 
 
-_chains_noticed = False
-
-
-def chain_bonds(frame: Frame) -> np.ndarray | None:
-    """Force-chain bonds of ``frame`` from :mod:`tmill.analysis.chains` with the paper's rules
-    (P > 1000 dyn, alignment 0.85); None (and one notice) while that module is not available."""
-    global _chains_noticed
-    try:
-        from tmill.analysis.chains import ForceChains
-    except ImportError:
-        if not _chains_noticed:
-            _chains_noticed = True
-            print("tmill render: note: force-chain analysis not available; no chain lines",
-                  file=sys.stderr)
-        return None
-    return np.asarray(ForceChains(threshold=1000.0, alignment=0.85).compute_frame(frame).bonds)
-
-
 def render_frame(
-    renderer: Renderer, frame: Frame, scene_name: str, chains: bool = True
+    renderer: Renderer,
+    frame: Frame,
+    scene_name: str,
+    bonds: np.ndarray | BondsOf | None = None,
 ) -> np.ndarray:
-    """Render ``frame`` with the standard caption and (if ``chains``) its force-chain bonds."""
-    bonds = chain_bonds(frame) if chains else None
-    return renderer.render(frame, bonds=bonds, caption=make_caption(frame, scene_name))
+    """Render ``frame`` with the standard caption: (size, size, 3) uint8.
+
+    ``bonds``: (B, 2) int grain indices to draw as chain lines, a ``bonds_of(frame)`` callable
+    returning them, or None (no lines). The renderer has no chain rule of its own.
+    """
+    b = bonds(frame) if callable(bonds) else bonds
+    return renderer.render(frame, bonds=b, caption=make_caption(frame, scene_name))
+
+
+class FrameLoop:
+    """One frame in, one image out: the loop body shared by every way of rendering a sequence.
+
+    ``out``: a :class:`FrameSink` (anything with ``add(image)``) or a callable taking each
+    (size, size, 3) uint8 image. ``caption``: the scene name for :func:`make_caption`, or a
+    callable ``caption(frame) -> str`` giving the text itself. ``bonds_of``: a callable giving
+    each frame's (B, 2) int bonds, one (B, 2) array for every frame, or None (no chain lines).
+    The :class:`Renderer` is created at the first frame, so that a simulation that calls this
+    per frame has initialised Taichi with its own arch and threads first.
+    """
+
+    def __init__(
+        self,
+        out: FrameSink | Callable[[np.ndarray], object],
+        size: int = 800,
+        backend: str = "auto",
+        caption: str | Callable[[Frame], str] = "",
+        bonds_of: np.ndarray | BondsOf | None = None,
+    ) -> None:
+        self.size = check_size(size)
+        self._backend_name = check_backend(backend)
+        self._emit = out.add if hasattr(out, "add") else out
+        self._caption = caption
+        self._bonds_of = bonds_of
+        self.renderer: Renderer | None = None
+
+    @property
+    def backend(self) -> str | None:
+        """The active backend's name; None until the first frame."""
+        return self.renderer.backend if self.renderer is not None else None
+
+    def __call__(self, frame: Frame) -> None:
+        if self.renderer is None:
+            self.renderer = Renderer(self.size, self._backend_name)
+        c = self._caption
+        text = c(frame) if callable(c) else make_caption(frame, c)
+        b = self._bonds_of
+        bonds = b(frame) if callable(b) else b
+        self._emit(self.renderer.render(frame, bonds=bonds, caption=text))
+
+    def close(self) -> None:
+        """Release the renderer (the sink is the caller's to close)."""
+        if self.renderer is not None:
+            self.renderer.close()
+
+    def __enter__(self) -> FrameLoop:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def render_frames(
+    frames: Iterable[Frame],
+    out: FrameSink | Callable[[np.ndarray], object],
+    size: int = 800,
+    backend: str = "auto",
+    caption: str | Callable[[Frame], str] = "",
+    bonds_of: np.ndarray | BondsOf | None = None,
+) -> str | None:
+    """Render every frame of ``frames`` into ``out``; returns the backend used (None: no frames).
+
+    Arguments as for :class:`FrameLoop`; ``size`` is the frame side in pixels.
+    """
+    with FrameLoop(out, size, backend, caption, bonds_of) as loop:
+        for frame in frames:
+            loop(frame)
+    return loop.backend
 
 
 def live_renderer(
@@ -365,25 +440,17 @@ def live_renderer(
     fps: float = 30,
     backend: str = "auto",
     png_dir: Path | None = None,
-    chains: bool = True,
-) -> tuple[FrameSink, Callable[[Frame], None]]:
+    bonds_of: np.ndarray | BondsOf | None = None,
+) -> tuple[FrameSink, FrameLoop]:
     """The sink and per-frame callback behind ``tmill run SCENE --render FILE.mp4``.
 
-    Output paths are checked now (so a bad ``--render`` fails before the run starts); the
-    :class:`Renderer` is created at the first frame, after the engine has initialised Taichi with
-    its own arch and thread count (creating it earlier would initialise Taichi with defaults).
-    The caller closes the sink (also on Ctrl-C: the video of the frames so far stays playable).
+    The simulation pushes frames, so this hands out the loop body (:class:`FrameLoop`) rather than
+    running :func:`render_frames`. Size, backend and output paths are checked now, so a bad
+    ``--render`` fails before the run starts. ``bonds_of``: the caller's chain rule, as for
+    :class:`FrameLoop`. The caller closes the sink (also on Ctrl-C: the video so far stays
+    playable); ``size`` is the frame side in pixels, ``fps`` the video's frame rate.
     """
     check_size(size)
-    if backend not in BACKENDS:
-        raise RenderError(f"--backend {backend!r}: choose one of {', '.join(BACKENDS)}")
+    check_backend(backend)
     sink = FrameSink(mp4, png_dir, fps=fps, overwrite=overwrite)
-    state: dict[str, Renderer] = {}
-
-    def on_frame(frame: Frame) -> None:
-        renderer = state.get("r")
-        if renderer is None:
-            renderer = state["r"] = Renderer(size, backend)
-        sink.add(render_frame(renderer, frame, scene_name, chains=chains))
-
-    return sink, on_frame
+    return sink, FrameLoop(sink, size, backend, scene_name, bonds_of)
