@@ -15,11 +15,6 @@ DRUM = -1
 WALL_BASE = -2
 
 
-def wall_partner(k: int) -> int:
-    """Partner index of straight wall ``k`` (0-based) in a contact list."""
-    return WALL_BASE - k
-
-
 @dataclass(frozen=True)
 class Contacts:
     """Contacts of one frame, one row per touching pair (or grain–wall pair).
@@ -37,11 +32,6 @@ class Contacts:
 
     def __len__(self) -> int:
         return int(self.i.shape[0])
-
-    @property
-    def is_wall(self) -> np.ndarray:
-        """(M,) bool: True for grain–wall contacts."""
-        return self.j < 0
 
     def grain_pairs(self) -> np.ndarray:
         """(M', 2) int array of grain–grain pairs (wall contacts dropped)."""

@@ -15,7 +15,6 @@ from typing import Any
 from tmill.errors import SceneError
 
 REQUIRED = object()  # sentinel default: the key must be given
-NONE = None
 
 
 @dataclass(frozen=True)

@@ -5,8 +5,7 @@ A command module defines ``register(subparsers)``, which adds its parser and set
 ``main`` so that ``tmill --help`` and bad-argument errors stay fast.
 """
 
-#: Sub-command modules in the order ``tmill --help`` lists them. A module that does not exist yet
-#: is skipped, so partial checkouts still run.
+#: Sub-command modules in the order ``tmill --help`` lists them.
 COMMANDS = (
     "run", "bench", "analyze", "figures", "paper", "render", "accuracy", "sweep", "export", "xdmf",
 )

@@ -15,7 +15,7 @@ exceeds it by more than
     tol = (ENERGY_REL + ½ (ω₀Δt)²) · S + 10⁻⁹ (|E_pot| + S) + 10⁻³⁰ erg,
 
 with S the largest kinetic plus elastic energy (the part of E that moves) seen at the checks
-since that minimum, and ω₀Δt the stiffest contact's (notes §5). ENERGY_REL = 0.25 means: a
+since that minimum, and ω₀Δt the stiffest contact's. ENERGY_REL = 0.25 means: a
 quarter of the moving energy appeared from nowhere. The ½(ω₀Δt)² term covers velocity Verlet,
 whose energy error is bounded but oscillates with a relative amplitude ≈ (ω₀Δt)²/4 during
 contacts (about 2 % at its default-size steps, 50 % near its stability bound); Gear's is far
@@ -23,9 +23,8 @@ smaller. The 10⁻⁹ term covers round-off in E_pot, which can be much larger t
 energy. Tracking the running minimum (not the previous check) makes a slow, steady gain add up
 until it fires, while bounded fluctuations never do. A genuine blow-up grows geometrically, so
 it trips the guard within a few checks; the kernels' overlap and NaN guards usually catch fast
-ones first. Measured: an undamped resting contact with gear_c0 = 0.02 at ω₀Δt = 0.27 trips it
-after 6·10⁴ steps, with the default c0 = 3/20 after 2.7·10⁵ steps (Gear with c0 = 3/20 gains
-energy in undamped oscillations, see docs/accuracy.md); damped contacts never do.
+ones first. Undamped contacts with Gear's c0 = 3/20 gain energy slowly and trip it after many
+steps; damped contacts never do (docs/reliability.md).
 
 Escape guard — a grain whose centre lies outside the drum (or behind a straight wall) has
 escaped. With any ``guard_overlap`` < 1 (the default is 0.5) the overlap guard fires first (the
@@ -41,27 +40,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from tmill.engine.simulation import Operation, Simulation
-from tmill.engine.triggers import Every
+from tmill.engine.triggers import AnyOf, Every
 from tmill.errors import SimulationError
 
 #: Steps between guard checks when no frame falls earlier (detection within this many steps).
 CHECK_EVERY = 1000
 #: Allowed unexplained rise of E − W, as a fraction of the kinetic + elastic energy.
 ENERGY_REL = 0.25
-
-
-@dataclass(frozen=True)
-class AnyOf:
-    """A trigger that fires when any of ``triggers`` fires."""
-
-    triggers: tuple
-
-    def fires(self, step: int) -> bool:
-        return any(t.fires(step) for t in self.triggers)
-
-    def next_after(self, step: int) -> int | None:
-        nxt = [n for n in (t.next_after(step) for t in self.triggers) if n is not None]
-        return min(nxt) if nxt else None
 
 
 def stiffest_omega_dt(sim: Simulation) -> float:

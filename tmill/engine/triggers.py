@@ -47,3 +47,17 @@ class At:
 
     def next_after(self, step: int) -> int | None:
         return self.step if step < self.step else None
+
+
+@dataclass(frozen=True)
+class AnyOf:
+    """A trigger that fires when any of ``triggers`` fires."""
+
+    triggers: tuple
+
+    def fires(self, step: int) -> bool:
+        return any(t.fires(step) for t in self.triggers)
+
+    def next_after(self, step: int) -> int | None:
+        nxt = [n for n in (t.next_after(step) for t in self.triggers) if n is not None]
+        return min(nxt) if nxt else None
