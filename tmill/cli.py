@@ -10,7 +10,6 @@ from tmill import __version__
 from tmill.commands import COMMANDS
 from tmill.errors import TmillError
 
-
 DESCRIPTION = (
     "Simulate granular matter in rotating 2D ball mills (Taichi DEM, cgs units), analyse its "
     "force chains and render videos. Start with 'tmill run scenes/mill-omega10.toml' or "
