@@ -6,7 +6,8 @@
 Without ``--run`` it first runs the small test drum (scenes/tests/small-mill.toml, a few
 seconds) into OUT_DIR/small-mill.h5. It then reads every committed frame with
 :class:`tmill.io.RunFile`, labels the force chains with :class:`tmill.analysis.ForceChains` (the
-paper's rule, docs/analysis.md) and computes two things the built-in analysis does not report:
+paper's rule, ``PAPER_RULE``; docs/analysis.md) and computes two things the built-in analysis
+does not report:
 
 * the share of the total normal load carried by chain grains, frame by frame;
 * how far the grains of the longest chain sit from the drum wall, and how straight it is (largest
@@ -22,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tmill.analysis import ForceChains
+from tmill.analysis import PAPER_RULE, ForceChains
 from tmill.io import RunFile
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -41,7 +42,7 @@ def main() -> None:
         run = args.out / "small-mill.h5"
         execute(ROOT / "scenes/tests/small-mill.toml", run, overwrite=True, progress=False)
 
-    fc = ForceChains(threshold=1000.0, alignment=0.85)  # the paper's rule
+    fc = ForceChains.of(PAPER_RULE)
     rows = []
     with RunFile(run) as rf:
         if rf.truncated:

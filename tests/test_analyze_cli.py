@@ -70,6 +70,8 @@ def test_analyze_options_change_the_rule(run, tmp_path, capsys):
     s = json.loads(summary.read_text())
     assert s["chain_rule"] == {"threshold": 2000.0, "alignment": 0.85, "criterion": "printed"}
     assert s["frames"] == 6
+    assert main(["analyze", str(run), "--quiet", "--alignment", "1.5"]) == 2
+    assert "alignment must be in [0, 1]" in one_line_error(capsys)
 
 
 def test_analyze_truncated_file_says_so(tmp_path, capsys):
@@ -172,7 +174,7 @@ def fake_summary(omega, grows=True, frac3000=0.2, angle=5.0, wall=0.3, decays=Tr
 
 
 def verdicts(summaries):
-    from tmill.analysis.paper import evaluate_claims
+    from tmill.reproduce.paper import evaluate_claims
 
     return [c.verdict for c in evaluate_claims(summaries)]
 
@@ -206,7 +208,7 @@ def test_each_claim_can_fail(change, index):
 
 
 def test_borderline_verdicts_are_flagged():
-    from tmill.analysis.paper import evaluate_claims
+    from tmill.reproduce.paper import evaluate_claims
 
     fast = fake_summary(19.0, grows=False, frac3000=0.05)
     fast["max_pressure_vs_length"]["spearman"] = 0.67  # just below ρ = 0.7: "does not grow"

@@ -10,7 +10,13 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from tmill.analysis.chains import ForceChains, connected_components, label_chains
+from tmill.analysis.chains import (
+    PAPER_RULE,
+    ChainRule,
+    ForceChains,
+    connected_components,
+    label_chains,
+)
 from tmill.analysis.maps import close_pairs
 from tmill.frame import Contacts, Frame
 
@@ -255,6 +261,32 @@ def test_bad_settings_raise_value_error():
         ForceChains(alignment=1.5)
     with pytest.raises(AttributeError, match="compute"):
         ForceChains().labels  # noqa: B018
+    with pytest.raises(ValueError, match="criterion"):
+        ChainRule(criterion="straight")
+
+
+def test_one_rule_gives_every_default():
+    # The paper's rule is stated once (PAPER_RULE); the labeller, the statistics, the figures and
+    # the command-line options all take their defaults from it.
+    import argparse
+    import inspect
+
+    from tmill.analysis.figures import figure1
+    from tmill.analysis.statistics import RunStatistics
+    from tmill.commands.analyze import add_chain_options
+
+    assert PAPER_RULE == ChainRule(1000.0, 0.85, "collinear")
+    assert ForceChains().rule == PAPER_RULE
+    assert ForceChains.of(PAPER_RULE).rule == PAPER_RULE
+    assert RunStatistics().rule == PAPER_RULE
+    assert inspect.signature(figure1).parameters["rule"].default is PAPER_RULE
+    parser = argparse.ArgumentParser()
+    add_chain_options(parser)
+    args = parser.parse_args([])
+    assert ChainRule(args.threshold, args.alignment, args.criterion) == PAPER_RULE
+    other = ChainRule(2000, 0.9, "printed")
+    assert ForceChains.of(other).threshold == 2000.0 and other.as_dict() == {
+        "threshold": 2000.0, "alignment": 0.9, "criterion": "printed"}
 
 
 # ---------------------------------------------------------------------------------------------

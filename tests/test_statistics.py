@@ -22,13 +22,15 @@ from tmill.analysis.statistics import (
 from tmill.errors import OutputError, RunFileError
 from tmill.frame import Contacts, Frame
 from tmill.io.runfile import RunMeta, RunWriter
+from tmill.scene import SceneConfig, resolve
 
 G = 981.0
 D = 8.0
 
 
-def scene(omega: float = 2.0) -> dict:
-    return {"mill": {"diameter": D, "omega": omega}, "gravity": {"g": G}, "walls": []}
+def scene(omega: float = 2.0, dt: float = 0.01) -> SceneConfig:
+    return resolve({"name": "synthetic", "mill": {"diameter": D, "omega": omega},
+                    "gravity": {"g": G}, "integrator": {"dt": dt}, "walls": []})
 
 
 def contacts_of(pairs, fn, wall=()) -> Contacts:
@@ -56,7 +58,7 @@ def write_run(
     n = len(radius)
     mass = np.full(n, 1.0) if mass is None else mass
     inertia = 0.5 * mass * radius ** 2
-    w = RunWriter(path, RunMeta(scene=scene(omega), scene_name="synthetic", dt=dt),
+    w = RunWriter(path, RunMeta(scene=scene(omega, dt)),
                   static={"radius": radius, "mass": mass, "inertia": inertia},
                   quantities=quantities, contacts=contacts)
     for k, fr in enumerate(frames):
@@ -336,7 +338,7 @@ def test_analysis_works_without_taichi(tmp_path):
     path = write_run(tmp_path / "nt.h5", [row_frame()] * 3, np.full(5, 0.1))
     code = (
         "import sys; sys.modules['taichi'] = None\n"
-        "import tmill.analysis, tmill.analysis.figures, tmill.analysis.paper\n"
+        "import tmill.analysis, tmill.analysis.figures, tmill.reproduce.paper\n"
         "from tmill.analysis.statistics import RunStatistics\n"
         "from tmill.analysis.figures import figure2\n"
         f"st = RunStatistics().compute({str(path)!r})\n"

@@ -13,8 +13,9 @@ from test_statistics import row_frame, write_run
 
 from tmill.analysis import ForceChains
 from tmill.cli import main
+from tmill.commands.xdmf import chain_labels
 from tmill.io import RunFile
-from tmill.io.xdmf import chains_path, write_xdmf
+from tmill.io.xdmf import ChainLabels, chains_path, write_xdmf
 
 RADIUS = np.full(5, 0.1)
 
@@ -60,7 +61,7 @@ def check_references(xdmf: Path) -> list[ET.Element]:
 
 def test_sidecar_references_existing_datasets(tmp_path):
     run = write_run(tmp_path / "rows.h5", frames(6), RADIUS)
-    out = write_xdmf(run)
+    out = write_xdmf(run, chains=chain_labels(run))
     assert out == tmp_path / "rows.xdmf"
     grids = check_references(out)
     assert len(grids) == 6
@@ -88,6 +89,7 @@ def test_only_committed_frames_and_no_contacts(tmp_path):
     with h5py.File(run, "a") as f:  # a frame being written: data resized, step still −1
         f["/frames/step"].resize(5, axis=0)
         f["/particles/grains/position/value"].resize(5, axis=0)
+    assert chain_labels(run) is None  # no contacts: nothing to label
     out = write_xdmf(run)
     grids = check_references(out)
     assert len(grids) == 4
@@ -104,6 +106,29 @@ def test_cli_refuses_to_overwrite_then_overwrites(tmp_path, capsys):
     assert err.count("\n") == 1 and "--overwrite" in err
     assert main(["xdmf", str(run), "--overwrite", "--no-chains"]) == 0
     check_references(tmp_path / "rows.xdmf")
+
+
+def test_labels_of_fewer_frames_list_only_those(tmp_path):
+    # A run that grew after its frames were labelled: the XDMF lists the labelled frames only,
+    # so every chain hyperslab stays inside the labels dataset.
+    run = write_run(tmp_path / "rows.h5", frames(5), RADIUS)
+    full = chain_labels(run)
+    grids = check_references(write_xdmf(run, chains=ChainLabels(full.labels[:3], full.attrs)))
+    assert len(grids) == 3
+    with h5py.File(chains_path(run), "r") as f:
+        assert f["chain_label"].shape == (3, 5)
+        assert f["chain_label"].attrs["threshold"] == 1000.0
+        assert f["chain_label"].attrs["run"] == "rows.h5"
+
+
+def test_io_imports_nothing_from_the_analysis():
+    import subprocess
+    import sys
+
+    code = ("import sys, tmill.io, tmill.io.runfile, tmill.io.xdmf, tmill.io.checkpoint\n"
+            "print(sorted(m for m in sys.modules if m.startswith('tmill.analysis')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
 
 
 @pytest.mark.parametrize("kind", ["missing", "text"])

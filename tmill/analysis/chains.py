@@ -19,16 +19,17 @@ partner pressure P_j. Exact ties (in score or strength) go to the smallest partn
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
+
+from tmill.analysis.rule import CRITERIA, PAPER_RULE, ChainRule
 
 if TYPE_CHECKING:  # pragma: no cover
     from tmill.frame import Frame
 
-CRITERIA = ("collinear", "printed")
-
-__all__ = ["CRITERIA", "ForceChains", "connected_components", "label_chains"]
+__all__ = ["CRITERIA", "PAPER_RULE", "ChainRule", "ForceChains", "connected_components",
+           "label_chains"]
 
 
 def connected_components(n: int, edges: np.ndarray) -> np.ndarray:
@@ -96,18 +97,23 @@ def _check_inputs(
     return pos, rad, p, pr, f
 
 
-def _label(
-    pos: np.ndarray,
-    pressure: np.ndarray,
-    pairs: np.ndarray,
-    fn: np.ndarray | None,
-    threshold: float,
-    alignment: float,
-    criterion: str,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Core of the rule. Returns (labels (N,), bonds (B, 2), lengths (C,), links (N, 2))."""
+class _Partners(NamedTuple):
+    """Each strong grain's strong partners as rows of a padded table (rows = grains with at
+    least one strong partner, columns in increasing partner index, padding −1 / −inf / 0)."""
+
+    rows: np.ndarray  # (R,) grain index of each row
+    deg: np.ndarray  # (N,) number of strong partners of each grain
+    partner: np.ndarray  # (R, W) partner index
+    strength: np.ndarray  # (R, W) F_N (dyn) or partner pressure (dyn) deciding "strongest"
+    ux: np.ndarray  # (R, W) unit vector to the partner, x
+    uy: np.ndarray  # (R, W) unit vector to the partner, y
+
+
+def _strong_pairs(
+    pressure: np.ndarray, pairs: np.ndarray, fn: np.ndarray | None, threshold: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """Contacts between two strong grains, one row per pair (a < b), with their F_N if given."""
     n = pressure.shape[0]
-    links = np.full((n, 2), -1, dtype=np.int64)
     strong = pressure > threshold  # NaN pressure is never strong
     a = np.minimum(pairs[:, 0], pairs[:, 1])
     b = np.maximum(pairs[:, 0], pairs[:, 1])
@@ -115,8 +121,7 @@ def _label(
     a, b = a[keep], b[keep]
     w = fn[keep] if fn is not None else None
     if a.shape[0] == 0:
-        return (np.full(n, -1, dtype=np.int64), np.zeros((0, 2), dtype=np.int64),
-                np.zeros(0, dtype=np.int64), links)
+        return a, b, w
     # Duplicate contacts would create fake pairs at dot = +1; keep one row per pair (largest F_N).
     key = a * n + b
     order = np.lexsort((-w, key)) if w is not None else np.argsort(key, kind="stable")
@@ -124,10 +129,14 @@ def _label(
     first = np.ones(key.shape[0], dtype=bool)
     first[1:] = key[1:] != key[:-1]
     sel = order[first]
-    a, b = a[sel], b[sel]
-    if w is not None:
-        w = w[sel]
+    return a[sel], b[sel], (w[sel] if w is not None else None)
 
+
+def _partner_table(
+    pos: np.ndarray, pressure: np.ndarray, a: np.ndarray, b: np.ndarray, w: np.ndarray | None
+) -> _Partners:
+    """The padded partner table of the strong pairs (a, b) with F_N ``w`` (or None)."""
+    n = pressure.shape[0]
     # Directed strong edges k -> partner, grouped by k with partners in increasing index order, so
     # that argmin/argmax "first occurrence" breaks exact ties towards the smallest partner index.
     src = np.concatenate([a, b])
@@ -143,30 +152,34 @@ def _label(
     starts = np.cumsum(deg) - deg
     col = np.arange(src.shape[0]) - starts[src]
     r = row_of[src]
-    width = int(deg.max())
-    nrow = rows.shape[0]
-    partner = np.full((nrow, width), -1, dtype=np.int64)
+    shape = (rows.shape[0], int(deg.max()))
+    partner = np.full(shape, -1, dtype=np.int64)
     partner[r, col] = dst
-    wmat = np.full((nrow, width), -np.inf)
+    wmat = np.full(shape, -np.inf)
     wmat[r, col] = strength
     d = pos[dst] - pos[src]
     dist = np.hypot(d[:, 0], d[:, 1])
     # Coincident centres have no direction: NaN makes every comparison false, so never aligned.
     dist[dist == 0.0] = np.nan
-    ux = np.zeros((nrow, width))
-    uy = np.zeros((nrow, width))
+    ux = np.zeros(shape)
+    uy = np.zeros(shape)
     ux[r, col] = d[:, 0] / dist
     uy[r, col] = d[:, 1] / dist
+    return _Partners(rows, deg, partner, wmat, ux, uy)
 
-    # Default: link to the single strongest strong partner (a chain end).
-    best = np.argmax(wmat, axis=1)
+
+def _choose_links(t: _Partners, alignment: float, criterion: str) -> tuple[np.ndarray, np.ndarray]:
+    """Rule 2: each row's two link targets (R,) each, −1 for none; the best accepted pair of
+    partners, else the single strongest partner."""
+    nrow, width = t.partner.shape
+    best = np.argmax(t.strength, axis=1)
     ridx = np.arange(nrow)
-    link0 = partner[ridx, best]
+    link0 = t.partner[ridx, best]
     link1 = np.full(nrow, -1, dtype=np.int64)
     if width >= 2:
         p, q = np.triu_indices(width, 1)  # column pairs in lexicographic order (tie-break)
-        dot = ux[:, p] * ux[:, q] + uy[:, p] * uy[:, q]  # (rows, pairs)
-        valid = q[None, :] < deg[rows][:, None]
+        dot = t.ux[:, p] * t.ux[:, q] + t.uy[:, p] * t.uy[:, q]  # (rows, pairs)
+        valid = q[None, :] < t.deg[t.rows][:, None]
         if criterion == "collinear":
             score = dot
             ok = dot <= -alignment
@@ -176,34 +189,61 @@ def _label(
         score = np.where(valid & ok, score, np.inf)
         k = np.argmin(score, axis=1)
         paired = np.isfinite(score[ridx, k])
-        link0 = np.where(paired, partner[ridx, p[k]], link0)
-        link1 = np.where(paired, partner[ridx, q[k]], link1)
-    links[rows, 0] = link0
-    links[rows, 1] = link1
+        link0 = np.where(paired, t.partner[ridx, p[k]], link0)
+        link1 = np.where(paired, t.partner[ridx, q[k]], link1)
+    return link0, link1
 
-    # Bonds: mutual links only. Each grain has at most two links, so mutuality is a direct lookup.
+
+def _mutual_bonds(rows: np.ndarray, links: np.ndarray) -> np.ndarray:
+    """Rule 3: (B, 2) bonds i < j, sorted, where both grains link to each other."""
+    # Each grain has at most two links, so mutuality is a direct lookup.
     k = np.concatenate([rows, rows])
-    t = np.concatenate([link0, link1])
+    t = np.concatenate([links[rows, 0], links[rows, 1]])
     has = t >= 0
     k, t = k[has], t[has]
     mutual = (links[t, 0] == k) | (links[t, 1] == k)
     sel = mutual & (k < t)
     bonds = np.stack([k[sel], t[sel]], axis=1)
-    bonds = bonds[np.lexsort((bonds[:, 1], bonds[:, 0]))]
+    return bonds[np.lexsort((bonds[:, 1], bonds[:, 0]))]
 
+
+def _canonical_labels(n: int, bonds: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Rules 4–5: (N,) labels of the bond graph's components and their (C,) lengths, largest
+    first, equal lengths by smallest member index."""
     labels = np.full(n, -1, dtype=np.int64)
     if bonds.shape[0] == 0:
-        return labels, bonds, np.zeros(0, dtype=np.int64), links
+        return labels, np.zeros(0, dtype=np.int64)
     root = connected_components(n, bonds)
     members = np.zeros(n, dtype=bool)
     members[bonds.ravel()] = True
     roots, size = np.unique(root[members], return_counts=True)  # roots = smallest index, sorted
-    # Canonical order: larger chains first; equal lengths by smallest member index (= the root).
     rank = np.lexsort((roots, -size))
     label_of_root = np.empty(roots.shape[0], dtype=np.int64)
     label_of_root[rank] = np.arange(roots.shape[0])
     labels[members] = label_of_root[np.searchsorted(roots, root[members])]
-    return labels, bonds, size[rank].astype(np.int64), links
+    return labels, size[rank].astype(np.int64)
+
+
+def _label(
+    pos: np.ndarray,
+    pressure: np.ndarray,
+    pairs: np.ndarray,
+    fn: np.ndarray | None,
+    rule: ChainRule,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Core of the rule. Returns (labels (N,), bonds (B, 2), lengths (C,), links (N, 2))."""
+    n = pressure.shape[0]
+    links = np.full((n, 2), -1, dtype=np.int64)
+    a, b, w = _strong_pairs(pressure, pairs, fn, rule.threshold)
+    if a.shape[0] == 0:
+        return (np.full(n, -1, dtype=np.int64), np.zeros((0, 2), dtype=np.int64),
+                np.zeros(0, dtype=np.int64), links)
+    table = _partner_table(pos, pressure, a, b, w)
+    links[table.rows, 0], links[table.rows, 1] = _choose_links(
+        table, rule.alignment, rule.criterion)
+    bonds = _mutual_bonds(table.rows, links)
+    labels, lengths = _canonical_labels(n, bonds)
+    return labels, bonds, lengths, links
 
 
 def label_chains(
@@ -211,9 +251,9 @@ def label_chains(
     radius: np.ndarray,
     pressure: np.ndarray,
     pairs: np.ndarray,
-    threshold: float = 1000.0,
-    alignment: float = 0.85,
-    criterion: str = "collinear",
+    threshold: float = PAPER_RULE.threshold,
+    alignment: float = PAPER_RULE.alignment,
+    criterion: str = PAPER_RULE.criterion,
     fn: np.ndarray | None = None,
 ) -> np.ndarray:
     """Force-chain label of every grain: (N,) int64, canonical, −1 for grains in no chain.
@@ -238,16 +278,33 @@ class ForceChains:
     """
 
     def __init__(
-        self, threshold: float = 1000.0, alignment: float = 0.85, criterion: str = "collinear"
+        self,
+        threshold: float = PAPER_RULE.threshold,
+        alignment: float = PAPER_RULE.alignment,
+        criterion: str = PAPER_RULE.criterion,
     ) -> None:
-        if criterion not in CRITERIA:
-            raise ValueError(f"criterion must be one of {CRITERIA}, got {criterion!r}")
-        if not 0.0 <= float(alignment) <= 1.0:
-            raise ValueError(f"alignment must be in [0, 1], got {alignment!r}")
-        self.threshold = float(threshold)
-        self.alignment = float(alignment)
-        self.criterion = criterion
+        self.rule = ChainRule(threshold, alignment, criterion)
         self._result: dict[str, Any] | None = None
+
+    @classmethod
+    def of(cls, rule: ChainRule) -> ForceChains:
+        """A labeller for ``rule``."""
+        return cls(rule.threshold, rule.alignment, rule.criterion)
+
+    @property
+    def threshold(self) -> float:
+        """Pressure threshold P in dyn."""
+        return self.rule.threshold
+
+    @property
+    def alignment(self) -> float:
+        """Alignment a (dimensionless)."""
+        return self.rule.alignment
+
+    @property
+    def criterion(self) -> str:
+        """``"collinear"`` or ``"printed"``."""
+        return self.rule.criterion
 
     def compute(
         self,
@@ -259,9 +316,7 @@ class ForceChains:
     ) -> ForceChains:
         """Label one configuration (arguments as in :func:`label_chains`); returns self."""
         pos, rad, p, pr, f = _check_inputs(position, radius, pressure, pairs, fn)
-        labels, bonds, lengths, links = _label(
-            pos, p, pr, f, self.threshold, self.alignment, self.criterion
-        )
+        labels, bonds, lengths, links = _label(pos, p, pr, f, self.rule)
         self._result = {
             "labels": labels, "bonds": bonds, "lengths": lengths, "links": links,
             "position": pos, "radius": rad, "pressure": p, "strong": p > self.threshold,

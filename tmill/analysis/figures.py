@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from tmill.analysis.chains import PAPER_RULE, ChainRule, ForceChains
 from tmill.errors import OutputError
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -159,17 +160,13 @@ def _shared_max(values: list[np.ndarray], q: float = 99.0) -> float:
     return top if top > 0 else 1.0
 
 
-def figure1(frames: Sequence[Frame], labels: Sequence[str], threshold: float = 1000.0,
-            alignment: float = 0.85, criterion: str = "collinear") -> Any:
-    """Fig. 1: snapshots (pressure colours, chain bonds) of one frame per run, side by side."""
-    from tmill.analysis.chains import ForceChains
-
+def figure1(frames: Sequence[Frame], labels: Sequence[str], rule: ChainRule = PAPER_RULE) -> Any:
+    """Fig. 1: snapshots (pressure colours, chain bonds by ``rule``) of one frame per run, side
+    by side; the colour scale tops at 5× the rule's threshold (dyn)."""
     fig = _figure((4.6 * len(frames), 4.2))
     axes = fig.subplots(1, len(frames), squeeze=False)[0]
     for ax, frame, label in zip(axes, frames, labels, strict=True):
-        ForceChains(threshold, alignment, criterion).compute_frame(frame).plot(
-            ax, vmax=5.0 * threshold
-        )
+        ForceChains.of(rule).compute_frame(frame).plot(ax, vmax=5.0 * rule.threshold)
         if frame.drum_diameter:
             from matplotlib.patches import Circle
 
@@ -293,8 +290,7 @@ def draw_figures(
     labels = [regime_label(st) for st in stats_list]
     first = stats_list[0]
     if frames is not None:
-        written += _save(figure1(frames, labels, first.chains.threshold, first.chains.alignment,
-                                 first.chains.criterion), out, "fig1", True, formats)
+        written += _save(figure1(frames, labels, first.rule), out, "fig1", True, formats)
     written += _save(figure2(stats_list), out, "fig2", True, formats)
     written += _save(figure3(stats_list), out, "fig3", True, formats)
     pmax, dmax = map_scales(stats_list)

@@ -10,18 +10,32 @@ import argparse
 import sys
 from pathlib import Path
 
+from tmill.analysis.rule import CRITERIA, PAPER_RULE, ChainRule
+
 
 def add_chain_options(p: argparse.ArgumentParser) -> None:
-    """The force-chain rule and frame selection options shared by analyze, figures and paper."""
-    p.add_argument("--threshold", type=float, default=1000.0,
-                   help="chain pressure threshold P in dyn (default 1000, the paper's)")
-    p.add_argument("--alignment", type=float, default=0.85,
-                   help="alignment a of chain triples (default 0.85)")
-    p.add_argument("--criterion", choices=("collinear", "printed"), default="collinear",
-                   help="collinear: u_ki.u_kj <= -a (default); printed: |u_ki.u_kj| < a, the "
-                   "paper's literal inequality")
+    """The force-chain rule and frame selection options shared by analyze and figures."""
+    rule = PAPER_RULE
+    p.add_argument("--threshold", type=float, default=rule.threshold,
+                   help=f"chain pressure threshold P in dyn (default {rule.threshold:g}, the "
+                   "paper's)")
+    p.add_argument("--alignment", type=float, default=rule.alignment,
+                   help=f"alignment a of chain triples (default {rule.alignment:g})")
+    p.add_argument("--criterion", choices=CRITERIA, default=rule.criterion,
+                   help=f"collinear: u_ki.u_kj <= -a; printed: |u_ki.u_kj| < a, the paper's "
+                   f"literal inequality (default {rule.criterion})")
     p.add_argument("--start", type=int, default=0, help="first frame to analyse (default 0)")
     p.add_argument("--stride", type=int, default=1, help="analyse every n-th frame (default 1)")
+
+
+def chain_rule(args: argparse.Namespace) -> ChainRule:
+    """The rule the options of :func:`add_chain_options` give; a bad value is one line."""
+    from tmill.errors import TmillError
+
+    try:
+        return ChainRule(args.threshold, args.alignment, args.criterion)
+    except ValueError as exc:
+        raise TmillError(f"--alignment {args.alignment:g}: {exc}") from None
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -41,21 +55,17 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    from tmill.analysis.statistics import RunStatistics, format_summary, write_json
-    from tmill.errors import OutputError
+    from tmill.analysis.statistics import RunStatistics
+    from tmill.analysis.summary import CSV_NAMES, format_summary, refuse_existing, write_json
 
     summary_path = Path(args.summary) if args.summary else None
     # Refuse before the (possibly long) analysis, not after it.
-    if summary_path is not None and summary_path.exists() and not args.overwrite:
-        raise OutputError(f"{summary_path}: already exists; pass --overwrite to replace it")
-    if args.csv and not args.overwrite:
-        for name in ("per_frame.csv", "chain_lengths.csv", "chains.csv", "pressure_ratio.csv",
-                     "maps.csv"):
-            if (Path(args.csv) / name).exists():
-                raise OutputError(f"{Path(args.csv) / name}: already exists; pass --overwrite "
-                                  "to replace it")
-    stats = RunStatistics(threshold=args.threshold, alignment=args.alignment,
-                          criterion=args.criterion, start=args.start, stride=args.stride)
+    if not args.overwrite:
+        refuse_existing([summary_path] if summary_path is not None else [])
+        refuse_existing([Path(args.csv) / name for name in CSV_NAMES] if args.csv else [])
+    rule = chain_rule(args)
+    stats = RunStatistics(rule.threshold, rule.alignment, rule.criterion, start=args.start,
+                          stride=args.stride)
     stats.compute(args.run)
     summary = stats.summary()
     if stats.truncated:

@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from tmill.commands.analyze import add_chain_options
+from tmill.commands.analyze import add_chain_options, chain_rule
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -46,12 +46,13 @@ def main(args: argparse.Namespace) -> int:
         for name in planned_outputs(len(args.runs), snapshots, formats):
             if (out / name).exists():
                 raise OutputError(f"{out / name}: already exists; pass --overwrite to replace it")
+    rule = chain_rule(args)
     stats_list, frames = [], []
     for path in args.runs:
         rf = open_run(path)
         try:
-            st = RunStatistics(threshold=args.threshold, alignment=args.alignment,
-                               criterion=args.criterion, start=args.start, stride=args.stride)
+            st = RunStatistics(rule.threshold, rule.alignment, rule.criterion, start=args.start,
+                               stride=args.stride)
             st.compute(rf)
             if snapshots:
                 frames.append(rf.frame(int(st.frame_index[-1])))

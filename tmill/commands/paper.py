@@ -30,7 +30,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    from tmill.analysis.paper import run_paper
+    from tmill.reproduce.paper import run_paper
 
     report = run_paper(
         out=args.out, quick=args.quick, overwrite=args.overwrite, reuse=args.reuse,

@@ -3,12 +3,20 @@
     tmill xdmf RUN.h5 [--overwrite] [--no-chains]
 
 Writes RUN.xdmf next to the run (references into RUN.h5, no data copied) and, when the run
-recorded contacts, RUN.chains.h5 with the force-chain label of every grain in every frame.
+recorded contacts, RUN.chains.h5 with the force-chain label of every grain in every frame (the
+paper's rule, computed here and handed to the writer).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
+from typing import TYPE_CHECKING
+
+from tmill.analysis.rule import PAPER_RULE, ChainRule
+
+if TYPE_CHECKING:  # pragma: no cover
+    from tmill.io.xdmf import ChainLabels
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -26,15 +34,39 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=main)
 
 
+def chain_labels(run: str | os.PathLike, rule: ChainRule = PAPER_RULE) -> ChainLabels | None:
+    """The chain label of every grain in every committed frame of ``run`` by ``rule``, with the
+    rule as attributes; None when the run recorded no contacts or no frame."""
+    import numpy as np
+
+    from tmill.analysis.chains import ForceChains
+    from tmill.io.runfile import RunFile
+    from tmill.io.xdmf import ChainLabels
+
+    fc = ForceChains.of(rule)
+    with RunFile(run) as rf:
+        if not rf.has_contacts or rf.n_frames == 0:
+            return None
+        labels = np.full((rf.n_frames, rf.n), -1, dtype=np.int32)
+        for k, frame in enumerate(rf.frames()):
+            labels[k] = fc.compute_frame(frame).labels
+    attrs = {"description": "force-chain label per frame and grain (0 = longest chain, "
+             "-1 = none); tmill.analysis.ForceChains", **rule.as_dict()}
+    return ChainLabels(labels, attrs)
+
+
 def main(args: argparse.Namespace) -> int:
     from tmill.io.runfile import RunFile
-    from tmill.io.xdmf import chains_path, write_xdmf
+    from tmill.io.xdmf import chains_path, check_targets, write_xdmf
 
-    out = write_xdmf(args.run, overwrite=args.overwrite, chains=not args.no_chains)
+    want = not args.no_chains
+    check_targets(args.run, overwrite=args.overwrite, chains=want)  # before the labelling
+    labels = chain_labels(args.run) if want else None
+    out = write_xdmf(args.run, overwrite=args.overwrite, chains=labels)
     with RunFile(args.run) as rf:
         frames = rf.n_frames
     extra = ""
-    if not args.no_chains and chains_path(args.run).exists():
+    if want and chains_path(args.run).exists():
         extra = f" and {chains_path(args.run)}"
     print(f"wrote {out}{extra}: {frames} frames; open {out} in ParaView")
     return 0

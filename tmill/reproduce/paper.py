@@ -1,0 +1,239 @@
+"""``tmill paper``: run the paper's three regimes, analyse them, draw every figure, render the
+snapshots and write ``report.md`` — each claim of Buchholtz & Pöschel (1997) next to what this run
+measured, marked holds / does not hold by a criterion stated in the report (docs/analysis.md).
+
+This sits above :mod:`tmill.analysis` and :mod:`tmill.runner`: it runs simulations, so it is not
+part of the analysis (which only reads run files). The claims are judged from
+:meth:`RunStatistics.summary` dicts only (:func:`evaluate_claims`), so a report can be re-derived
+from the summary JSON files it writes. Running the scenes needs the engine (Taichi, imported on
+first run); everything else here is numpy, h5py and matplotlib.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from tmill.errors import OutputError, TmillError
+from tmill.reproduce.claims import Claim, evaluate_claims
+from tmill.reproduce.report import write_report
+
+__all__ = ["PAPER_SCENES", "QUICK_OVERRIDES", "Claim", "evaluate_claims", "render_snapshots",
+           "run_paper", "write_report"]
+
+#: The paper's regimes, slowest first.
+PAPER_SCENES = ("mill-omega02.toml", "mill-omega10.toml", "mill-omega19.toml")
+#: ``--quick``: short phases so that the whole command is a smoke test of a minute or less. The
+#: numbers it reports are not the paper's steady state (the bed has barely settled).
+QUICK_OVERRIDES: dict[str, Any] = {
+    "run.settle_time": 0.15, "run.spinup_time": 0.1, "run.measure_time": 0.1,
+    "run.frame_interval": 0.01,
+}
+
+
+# ---------------------------------------------------------------------------------------------
+# The whole pipeline
+# ---------------------------------------------------------------------------------------------
+
+
+def default_scenes_dir() -> Path:
+    """``./scenes`` if it holds the paper scenes, else the repository's ``scenes`` folder."""
+    here = Path("scenes")
+    if all((here / s).exists() for s in PAPER_SCENES):
+        return here
+    return Path(__file__).resolve().parents[2] / "scenes"
+
+
+def _say(msg: str) -> None:
+    print(f"tmill paper: {msg}", file=sys.stderr, flush=True)
+
+
+def render_snapshots(runs: Sequence[Path], out: Path, size: int = 800) -> list[Path]:
+    """Render the last frame of each run with :mod:`tmill.render` into ``out``/<run>.png."""
+    import numpy as np
+
+    from tmill.io.runfile import RunFile
+
+    try:
+        from tmill.render import render_frames
+    except ImportError as exc:
+        raise TmillError(f"renderer not available ({exc}); snapshots skipped") from None
+    from matplotlib.image import imsave
+
+    from tmill.analysis.chains import ForceChains
+
+    chains = ForceChains()  # the paper's rule: its defaults
+    out.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for run in runs:
+        with RunFile(run) as rf:
+            frame = rf.frame(-1)
+            name = str(rf.meta.get("scene_name") or run.stem)
+        images: list[np.ndarray] = []
+        render_frames([frame], images.append, size=size, caption=name,
+                      bonds_of=lambda f: chains.compute_frame(f).bonds)
+        p = out / f"{run.stem}.png"
+        imsave(p, np.asarray(images[0]))
+        paths.append(p)
+    return paths
+
+
+def _prepare(out: Path, scenes_dir: Path, overwrite: bool) -> tuple[list[Path], Path]:
+    """The paper's scene files and the report path; refuses an existing report, creates the
+    output folders."""
+    scenes = [scenes_dir / s for s in PAPER_SCENES]
+    missing = [str(s) for s in scenes if not s.exists()]
+    if missing:
+        raise TmillError(f"paper scenes not found: {', '.join(missing)}; run from the repository "
+                         "root or pass --scenes DIR")
+    report = out / "report.md"
+    if report.exists() and not overwrite:
+        raise OutputError(f"{report}: already exists; pass --overwrite to replace it")
+    try:
+        for d in (out, out / "runs", out / "summaries"):
+            d.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(f"{out}: cannot create the output directory ({exc.strerror})") from None
+    return scenes, report
+
+
+def _reusable(run_path: Path) -> bool:
+    """A complete run file at ``run_path`` (``--reuse`` analyses it instead of running)."""
+    if not run_path.exists():
+        return False
+    from tmill.analysis.statistics import open_run
+
+    with open_run(run_path) as rf:
+        return not rf.truncated
+
+
+@dataclass
+class _Pipeline:
+    """One ``tmill paper`` invocation: its settings, and the timings (s) and notes it gathers."""
+
+    out: Path
+    overrides: dict[str, Any]
+    reuse: bool
+    overwrite: bool
+    threads: int | None
+    progress: bool | None
+    say: Callable[[str], None]
+    timings: dict[str, float] = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)
+
+    def run_scenes(self, scenes: Sequence[Path]) -> list[Path]:
+        """Run (or reuse) every scene into ``out``/runs; returns the run files, scene order."""
+        run_paths: list[Path] = []
+        for k, scene_path in enumerate(scenes):
+            run_path = self.out / "runs" / f"{scene_path.stem}.h5"
+            run_paths.append(run_path)
+            if self.reuse and _reusable(run_path):
+                self.say(f"reusing {run_path}")
+                self.notes.append(f"{run_path.name}: reused an existing run file (--reuse)")
+                continue
+            if run_path.exists() and not self.overwrite:
+                raise OutputError(f"{run_path}: already exists; pass --overwrite to run again or "
+                                  "--reuse to analyse it")
+            from tmill import runner
+            from tmill.scene import load_scene
+
+            scene = load_scene(scene_path, overrides=self.overrides)
+            self.say(f"running {scene.name} ({k + 1}/3): {scene.n} grains, Ω = "
+                     f"{scene.drum_omega:g} rad/s, {scene.schedule.total_steps} steps")
+            t0 = time.perf_counter()
+            result = runner.execute(scene, run_path, overwrite=True, progress=self.progress,
+                                    threads=self.threads)
+            self.timings[f"run {scene.name}"] = time.perf_counter() - t0
+            got = Path(getattr(result, "path", result))
+            if got != run_path:  # pragma: no cover - the runner writes where it is told
+                run_paths[-1] = got
+        return run_paths
+
+    def analyse(self, run_paths: Sequence[Path]) -> tuple[list[Any], list[dict[str, Any]],
+                                                           list[Any]]:
+        """RunStatistics of every run (the paper's rule), their summaries (also written to
+        ``out``/summaries) and the last analysed frame of each (for fig. 1)."""
+        from tmill.analysis.statistics import RunStatistics, open_run, write_json
+
+        t0 = time.perf_counter()
+        stats_list, summaries, frames = [], [], []
+        for run_path in run_paths:
+            self.say(f"analysing {run_path}")
+            with open_run(run_path) as rf:
+                st = RunStatistics().compute(rf)
+                frames.append(rf.frame(int(st.frame_index[-1])))
+            stats_list.append(st)
+            s = st.summary()
+            summaries.append(s)
+            write_json(self.out / "summaries" / f"{run_path.stem}.json", s, overwrite=True)
+        self.timings["analysis"] = time.perf_counter() - t0
+        return stats_list, summaries, frames
+
+    def figures(self, stats_list: Sequence[Any], frames: Sequence[Any],
+                formats: Sequence[str]) -> list[Path]:
+        """Every figure into ``out``/figures."""
+        from tmill.analysis.figures import draw_figures
+
+        t0 = time.perf_counter()
+        self.say(f"drawing figures into {self.out / 'figures'}")
+        figures = draw_figures(stats_list, self.out / "figures", frames=frames, overwrite=True,
+                               formats=formats)
+        self.timings["figures"] = time.perf_counter() - t0
+        return figures
+
+    def snapshots(self, run_paths: Sequence[Path]) -> list[Path]:
+        """Renderer snapshots; a renderer that cannot run becomes a note, not a failure."""
+        t0 = time.perf_counter()
+        paths: list[Path] = []
+        try:
+            self.say("rendering snapshots")
+            paths = render_snapshots(run_paths, self.out / "snapshots")
+        except (TmillError, RuntimeError, OSError) as exc:
+            msg = " ".join(str(exc).split())
+            self.notes.append(f"snapshots not rendered: {msg}")
+            self.say(f"note: snapshots not rendered: {msg}")
+        self.timings["snapshots"] = time.perf_counter() - t0
+        return paths
+
+
+def run_paper(
+    out: str | os.PathLike = "out/paper",
+    quick: bool = False,
+    overwrite: bool = False,
+    reuse: bool = False,
+    threads: int | None = None,
+    render: bool = True,
+    scenes_dir: str | os.PathLike | None = None,
+    progress: bool | None = None,
+    overrides: dict[str, Any] | None = None,
+    say: Callable[[str], None] = _say,
+) -> Path:
+    """Run, analyse, draw, render and report; returns the path of ``report.md``.
+
+    Run files go to ``out``/runs (``reuse``: analyse existing complete ones instead of running
+    again), summaries to ``out``/summaries, figures to ``out``/figures, renderer snapshots to
+    ``out``/snapshots. Existing outputs are refused unless ``overwrite``.
+    """
+    t_start = time.perf_counter()
+    out = Path(out)
+    scenes, report = _prepare(out, Path(scenes_dir) if scenes_dir else default_scenes_dir(),
+                              overwrite)
+    job = _Pipeline(out, {**(QUICK_OVERRIDES if quick else {}), **(overrides or {})}, reuse,
+                    overwrite, threads, progress, say)
+    run_paths = job.run_scenes(scenes)
+    stats_list, summaries, frames = job.analyse(run_paths)
+    # Quick mode writes PNG only: PDFs double the drawing time of a smoke test.
+    figures = job.figures(stats_list, frames, ("png",) if quick else ("png", "pdf"))
+    snapshots = job.snapshots(run_paths) if render else []
+    if not render:
+        job.notes.append("snapshots not rendered (--no-render)")
+    claims = evaluate_claims(summaries)
+    job.timings["total"] = time.perf_counter() - t_start
+    write_report(report, summaries, claims, job.timings, figures, snapshots, quick, job.notes)
+    say(f"wrote {report} in {job.timings['total']:.0f} s")
+    return report
