@@ -9,6 +9,7 @@ from helpers import SCENES, assert_same_datasets
 from tmill import runner
 from tmill.engine.simulation import Simulation
 from tmill.io import RunFile
+from tmill.io.checkpoint import checkpoint_path
 from tmill.scene import load_scene
 
 SMALL = SCENES / "tests" / "small-mill.toml"
@@ -26,7 +27,7 @@ def test_two_runs_are_bitwise_identical(reference, tmp_path):
     runner.execute(SMALL, again, progress=False)
     assert_same_datasets(reference, again)
     with RunFile(again) as rf:
-        assert rf.status == "complete" and rf.n_frames == load_scene(SMALL).n_frames
+        assert rf.status == "complete" and rf.n_frames == load_scene(SMALL).schedule.n_frames
 
 
 def test_chunking_does_not_change_the_trajectory():
@@ -57,9 +58,9 @@ def test_resume_after_interrupt_is_bitwise_identical(reference, tmp_path):
         runner.execute(SMALL, out, progress=False, on_frame=stop_after_two)
     with RunFile(out) as rf:
         assert rf.status == "interrupted" and rf.n_frames == 2 and rf.truncated
-    assert runner.checkpoint_path(out).exists()
+    assert checkpoint_path(out).exists()
     runner.execute(None, out, resume=True, progress=False)
-    assert not runner.checkpoint_path(out).exists()
+    assert not checkpoint_path(out).exists()
     assert_same_datasets(reference, out)
 
 
@@ -94,7 +95,7 @@ def test_resume_from_a_checkpoint_before_the_measurement(reference, tmp_path):
             runner.execute(scene, out, progress=False)
     finally:
         Simulation.run_until = original
-    assert info.value.step < scene.settle_steps
+    assert info.value.step < scene.schedule.settle_steps
     with RunFile(out) as rf:
         assert rf.n_frames == 0
     runner.execute(None, out, resume=True, progress=False)

@@ -15,9 +15,9 @@ import numpy as np
 import pytest
 
 from helpers import assert_one_line_error
-from tmill.engine.guards import AnyOf, EnergyGuard, guard_operations
+from tmill.engine.guards import EnergyGuard, guard_operations
 from tmill.engine.simulation import Simulation
-from tmill.engine.triggers import At, Every
+from tmill.engine.triggers import AnyOf, At, Every
 from tmill.errors import SimulationError
 from tmill.io import RunFile
 from tmill.scene import load_scene
@@ -165,9 +165,10 @@ def test_nan_in_the_state_is_caught_at_the_next_step_naming_the_grain(order, com
 def test_guards_stay_quiet_on_an_ordinary_drum_run():
     sc = load_scene("scenes/tests/small-mill.toml")
     sim = Simulation(sc)
-    sim.operations += guard_operations(sim, every=500, frame_every=sc.frame_every,
-                                       frame_start=sim.measure_start, frame_stop=sc.total_steps)
-    sim.run_until(sc.total_steps)  # settle from random insertion, spin up, measure
+    sim.operations += guard_operations(sim, every=500, frame_every=sc.schedule.frame_every,
+                                       frame_start=sc.schedule.measure_start,
+                                       frame_stop=sc.schedule.total_steps)
+    sim.run_until(sc.schedule.total_steps)  # settle from random insertion, spin up, measure
     assert sim.wall_work > 0
     sim.close()
 

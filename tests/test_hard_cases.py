@@ -39,7 +39,7 @@ def overlaps(sim: Simulation) -> tuple[float, float]:
     pair = float(np.max((rad[i] + rad[j] - d) / np.minimum(rad[i], rad[j]), initial=0.0))
     wall = 0.0
     if sim.scene.has_drum:
-        reach = np.hypot(pos[:, 0], pos[:, 1]) + rad - 0.5 * sim.scene.drum_diameter
+        reach = np.hypot(pos[:, 0], pos[:, 1]) + rad - sim.scene.mill.radius
         wall = float(np.max(reach / rad))
     return pair, wall
 
@@ -51,7 +51,7 @@ def assert_stable(sim: Simulation, e0: float, bound: float = 0.05, rel: float = 
     pair, wall = overlaps(sim)
     assert pair < bound and wall < bound, (pair, wall)
     if sim.scene.has_drum:
-        assert np.hypot(x[:, 0], x[:, 1]).max() < 0.5 * sim.scene.drum_diameter
+        assert np.hypot(x[:, 0], x[:, 1]).max() < sim.scene.mill.radius
     e = sim.energies()["total"]
     assert e - e0 <= sim.wall_work + rel * max(abs(e0), 1e-12), (e, e0, sim.wall_work)
 
@@ -251,7 +251,7 @@ def test_dt_near_the_stability_bound(scheme):
     assert r.restitution_n == pytest.approx(ex.restitution(), rel=tol)
     assert r.max_overlap == pytest.approx(ex.max_overlap, rel=tol)
     probe = load_scene({**base, "integrator": {"scheme": scheme, "dt": 1e-6}})
-    bound, _rec = max_stable_dt(probe.data, probe.mass, True)
+    bound, _rec = max_stable_dt(probe.contact, probe.integrator, probe.mass, True)
     dt = 0.98 * bound
     base["run"]["frame_interval"] = dt
     # A pile poured in and tumbled at this dt.

@@ -9,7 +9,7 @@ import pytest
 
 from helpers import ROOT, SCENES
 from tmill.errors import SceneError
-from tmill.scene import load_scene, schema_markdown
+from tmill.scene import ContactSection, load_scene, schema_markdown
 
 BASE = {"grains": {"count": 50, "radius": [0.05, 0.11], "seed": 3},
         "mill": {"diameter": 3.0, "omega": 1.0}}
@@ -28,12 +28,12 @@ def test_paper_scenes_share_the_base_and_differ_in_omega():
     assert [s.drum_omega for s in scenes] == [2.0, 10.0, 19.0]
     assert [s.name for s in scenes] == ["mill-omega02", "mill-omega10", "mill-omega19"]
     for s in scenes:
-        assert s.n == 800 and s.drum_diameter == 8.0
+        assert s.n == 800 and s.mill.diameter == 8.0
         assert 0.05 <= s.radius.min() and s.radius.max() <= 0.11
         np.testing.assert_array_equal(s.position, scenes[0].position)  # same seed, same grains
         # Paper defaults reach the run untouched.
-        assert s.contact == {"stiffness": 8e6, "gamma_n": 800.0, "gamma_t": 3000.0, "mu": 0.5,
-                             "clamp_normal": False}
+        assert s.contact == ContactSection(stiffness=8e6, gamma_n=800.0, gamma_t=3000.0, mu=0.5,
+                                           clamp_normal=False)
 
 
 def test_insertion_is_seeded_non_overlapping_and_inside_the_drum():
@@ -61,8 +61,10 @@ def test_times_become_integer_steps_once():
     s = load_scene(BASE, overrides={"run.settle_time": 0.1, "run.spinup_time": 0.05,
                                     "run.measure_time": 0.1, "run.frame_interval": 0.01,
                                     "integrator.dt": 5e-6})
-    assert (s.settle_steps, s.spinup_steps, s.frame_every, s.n_frames) == (20000, 10000, 2000, 10)
-    assert s.total_steps == 50000
+    sc = s.schedule
+    assert (sc.settle_steps, sc.spinup_steps, sc.frame_every) == (20000, 10000, 2000)
+    assert sc.n_frames == 10
+    assert sc.total_steps == 50000
 
 
 @pytest.mark.parametrize("overrides, key", [
@@ -150,7 +152,7 @@ def test_extends_inherits_and_reports_missing_base(tmp_path):
     child = tmp_path / "child.toml"
     child.write_text('extends = "base.toml"\n[mill]\nomega = 4.0\n')
     s = load_scene(child)
-    assert s.name == "child" and s.n == 20 and s.drum_omega == 4.0 and s.drum_diameter == 3.0
+    assert s.name == "child" and s.n == 20 and s.drum_omega == 4.0 and s.mill.diameter == 3.0
     orphan = tmp_path / "orphan.toml"
     orphan.write_text('extends = "nowhere.toml"\n')
     with pytest.raises(SceneError, match="extends"):
@@ -177,3 +179,45 @@ def test_malformed_and_non_utf8_files(tmp_path):
 def test_docs_scenes_md_is_current():
     doc = ROOT / "docs" / "scenes.md"
     assert doc.read_text() == schema_markdown(), "run: python -m tmill.scene > docs/scenes.md"
+
+
+def test_sections_have_exactly_the_keys_of_the_table():
+    """The typed sections and the key table are one definition: same names, same order."""
+    import dataclasses
+
+    from tmill.scene import SECTIONS
+    from tmill.scene.model import SECTION_TYPES
+
+    assert set(SECTION_TYPES) == set(SECTIONS)
+    for name, keys in SECTIONS.items():
+        fields = [f.name for f in dataclasses.fields(SECTION_TYPES[name])]
+        assert fields == [k.name for k in keys], name
+
+
+def test_resolved_scene_round_trips_through_its_dict():
+    """A run file stores ``to_dict()`` as JSON and gives back an equal SceneConfig."""
+    import json
+
+    from tmill.scene import resolve
+
+    s = load_scene(SCENES / "mill-omega19.toml", overrides={
+        "walls": [{"point": [0.0, -3.0], "normal": [0.0, 2.0]}]})
+    back = resolve(json.loads(json.dumps(s.to_dict())))
+    assert back == s.config()
+    assert back.walls[0].normal == (0.0, 1.0) and back.mill.omega == 19.0
+
+
+def test_schedule_owns_the_phase_rule():
+    s = load_scene(BASE, overrides={"run.settle_time": 0.1, "run.spinup_time": 0.05,
+                                     "run.measure_time": 0.1, "run.frame_interval": 0.01,
+                                     "mill.omega": 7.0, "integrator.dt": 5e-6})
+    sc = s.schedule
+    settle, start = sc.settle_steps, sc.measure_start
+    assert (settle, start, sc.total_steps) == (20000, 30000, 50000)
+    assert sc.omega_at(settle - 1) == 0.0 and sc.omega_at(settle) == 7.0
+    assert [sc.phase(k) for k in (0, settle, start)] == ["settle", "spin-up", "measure"]
+    assert sc.phases(19000, 3000) == [(1000, 0.0), (2000, 7.0)]
+    assert sc.phases(25000, 100) == [(100, 7.0)]
+    assert sc.remaining(45000) == 5000 and sc.remaining(60000) == 0
+    frames = list(sc.frame_steps())
+    assert len(frames) == sc.n_frames and frames[0] == start + 2000 and frames[-1] == 50000

@@ -43,6 +43,8 @@ OBSERVABLES: dict[str, str] = {
     "wall_work": "erg",
     "kinetic_energy": "erg",
 }
+#: Frames per chunk of the per-frame scalar datasets.
+FRAME_CHUNK = 256
 CONTACT_FIELDS: dict[str, tuple[str, str]] = {
     "i": ("i4", ""),
     "j": ("i4", ""),
@@ -76,6 +78,28 @@ def check_writable(path: Path, overwrite: bool) -> None:
         raise OutputError(f"{path}: directory {parent} does not exist; create it or choose --out")
     if not os.access(parent, os.W_OK):
         raise OutputError(f"{path}: directory {parent} is not writable; choose another --out")
+
+
+def _write_header(f: h5py.File, meta: RunMeta, versions: dict[str, str]) -> None:
+    """The H5MD header (version, creator, author) and tmill's /parameters."""
+    h5 = f.create_group("h5md")
+    h5.attrs["version"] = np.array([1, 1], dtype=np.int32)
+    creator = h5.create_group("creator")
+    creator.attrs["name"] = "tmill"
+    creator.attrs["version"] = versions.get("tmill", "")
+    h5.create_group("author").attrs["name"] = os.environ.get("USER", "tmill user")
+    params = f.create_group("parameters")
+    params.attrs["format"] = FORMAT_NAME
+    params.attrs["format_version"] = FORMAT_VERSION
+    params.attrs["scene_json"] = scene_json(meta.scene)
+    params.attrs["scene_name"] = meta.scene.name
+    params.attrs["scene_source"] = meta.scene_source
+    params.attrs["seed"] = int(meta.scene.grains.seed)
+    params.attrs["dt"] = float(meta.scene.dt)
+    for k, v in versions.items():
+        params.attrs[f"{k}_version"] = v
+    params.attrs["extra_json"] = json.dumps(meta.extra, sort_keys=True)
+    params.attrs["status"] = "running"
 
 
 class RunWriter:
@@ -113,52 +137,35 @@ class RunWriter:
             raise OutputError(
                 f"{self.path}: cannot create ({exc.strerror or exc}); check the path"
             ) from None
-        f = self._f
-        h5 = f.create_group("h5md")
-        h5.attrs["version"] = np.array([1, 1], dtype=np.int32)
-        creator = h5.create_group("creator")
-        creator.attrs["name"] = "tmill"
-        versions = versions or {}
-        creator.attrs["version"] = versions.get("tmill", "")
-        h5.create_group("author").attrs["name"] = os.environ.get("USER", "tmill user")
-        params = f.create_group("parameters")
-        params.attrs["format"] = FORMAT_NAME
-        params.attrs["format_version"] = FORMAT_VERSION
-        params.attrs["scene_json"] = scene_json(meta.scene)
-        params.attrs["scene_name"] = meta.scene.name
-        params.attrs["scene_source"] = meta.scene_source
-        params.attrs["seed"] = int(meta.scene.grains.seed)
-        params.attrs["dt"] = float(meta.scene.dt)
-        for k, v in versions.items():
-            params.attrs[f"{k}_version"] = v
-        params.attrs["extra_json"] = json.dumps(meta.extra, sort_keys=True)
-        params.attrs["status"] = "running"
-
-        grains = f.create_group(GRAINS)
+        _write_header(self._f, meta, versions or {})
+        grains = self._f.create_group(GRAINS)
         for name, unit in (("radius", "cm"), ("mass", "g"), ("inertia", "g cm2")):
             ds = grains.create_dataset(name, data=np.asarray(static[name], dtype=np.float64))
             ds.attrs["unit"] = unit
-        # One shared step/time pair, hard-linked into every time-series group (H5MD allows this);
-        # ``step`` is resized and written last in each append, so it is the commit marker.
-        fr = min(256, 1 << 20)
+        self._create_series(grains, n)
+        self._contacts: dict[str, h5py.Dataset] = {}
+        if contacts:
+            self._create_contacts(n)
+        self._f.flush()
+
+    def _create_series(self, grains: h5py.Group, n: int) -> None:
+        """The shared step/time pair, hard-linked into every time-series group (H5MD allows
+        this; ``step`` is resized and written last in each append, so it is the commit marker),
+        the per-grain series and the observables."""
+        f = self._f
         self._step = f.create_dataset(
-            "/frames/step", shape=(0,), maxshape=(None,), dtype="i8", chunks=(fr,), fillvalue=-1
-        )
+            "/frames/step", shape=(0,), maxshape=(None,), dtype="i8", chunks=(FRAME_CHUNK,),
+            fillvalue=-1)
         self._time = f.create_dataset(
-            "/frames/time", shape=(0,), maxshape=(None,), dtype="f8", chunks=(fr,), fillvalue=np.nan
-        )
+            "/frames/time", shape=(0,), maxshape=(None,), dtype="f8", chunks=(FRAME_CHUNK,),
+            fillvalue=np.nan)
         self._time.attrs["unit"] = "s"
         self._series: dict[str, h5py.Dataset] = {}
         for name in self.quantities:
             tail, dtype, unit = GRAIN_SERIES[name]
             g = grains.create_group(name)
-            ds = g.create_dataset(
-                "value",
-                shape=(0, n, *tail),
-                maxshape=(None, n, *tail),
-                dtype=dtype,
-                chunks=(1, n, *tail),
-            )
+            ds = g.create_dataset("value", shape=(0, n, *tail), maxshape=(None, n, *tail),
+                                  dtype=dtype, chunks=(1, n, *tail))
             ds.attrs["unit"] = unit
             g["step"] = self._step
             g["time"] = self._time
@@ -166,31 +173,30 @@ class RunWriter:
         self._obs: dict[str, h5py.Dataset] = {}
         for name, unit in OBSERVABLES.items():
             g = f.create_group(f"/observables/{name}")
-            ds = g.create_dataset("value", shape=(0,), maxshape=(None,), dtype="f8", chunks=(fr,))
+            ds = g.create_dataset("value", shape=(0,), maxshape=(None,), dtype="f8",
+                                  chunks=(FRAME_CHUNK,))
             ds.attrs["unit"] = unit
             g["step"] = self._step
             g["time"] = self._time
             self._obs[name] = ds
-        self._contacts: dict[str, h5py.Dataset] = {}
-        if contacts:
-            cg = f.create_group("contacts")
-            cg.attrs["description"] = (
-                "ragged per-frame contact lists: frame k is rows offset[k]:offset[k+1]; "
-                "j = -1 drum wall, j = -2-k straight wall k"
-            )
-            # About two frames' contacts per chunk: small runs stay small, large ones stream.
-            rows = int(min(65536, max(1024, 4 * n)))
-            for name, (dtype, unit) in CONTACT_FIELDS.items():
-                ds = cg.create_dataset(
-                    name, shape=(0,), maxshape=(None,), dtype=dtype, chunks=(rows,)
-                )
-                if unit:
-                    ds.attrs["unit"] = unit
-                self._contacts[name] = ds
-            self._offset = cg.create_dataset(
-                "offset", shape=(1,), maxshape=(None,), dtype="i8", chunks=(fr,), data=[0]
-            )
-        f.flush()
+
+    def _create_contacts(self, n: int) -> None:
+        cg = self._f.create_group("contacts")
+        cg.attrs["description"] = (
+            "ragged per-frame contact lists: frame k is rows offset[k]:offset[k+1]; "
+            "j = -1 drum wall, j = -2-k straight wall k"
+        )
+        # About two frames' contacts per chunk: small runs stay small, large ones stream.
+        rows = int(min(65536, max(1024, 4 * n)))
+        for name, (dtype, unit) in CONTACT_FIELDS.items():
+            ds = cg.create_dataset(name, shape=(0,), maxshape=(None,), dtype=dtype,
+                                   chunks=(rows,))
+            if unit:
+                ds.attrs["unit"] = unit
+            self._contacts[name] = ds
+        self._offset = cg.create_dataset(
+            "offset", shape=(1,), maxshape=(None,), dtype="i8", chunks=(FRAME_CHUNK,), data=[0]
+        )
 
     @classmethod
     def reopen(cls, path: str | os.PathLike, frames: int) -> RunWriter:
