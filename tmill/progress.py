@@ -7,6 +7,15 @@ import sys
 import time as _time
 
 
+def clock(seconds: float) -> str:
+    """A duration for a progress line: ``"4m07s"``, from an hour on ``"1h02m"``; ``"?"`` when
+    unknown (not finite)."""
+    if not math.isfinite(seconds):
+        return "?"
+    s = int(round(seconds))
+    return f"{s // 3600}h{s % 3600 // 60:02d}m" if s >= 3600 else f"{s // 60}m{s % 60:02d}s"
+
+
 class Progress:
     """One self-overwriting line on a terminal (simulated time, steps/s, ETA); silent otherwise."""
 
@@ -29,9 +38,8 @@ class Progress:
         self._last = now
         rate = (step - self._s0) / max(now - self._t0, 1e-9)
         eta = (self.total - step) / rate if rate > 0 else float("inf")
-        eta_s = f"{int(eta // 60)}m{int(eta % 60):02d}s" if math.isfinite(eta) else "?"
         sys.stderr.write(f"\r{phase:8s} t = {step * self.dt:8.4f} / {self.total * self.dt:.4f} s "
-                         f"| {rate:9.0f} steps/s | ETA {eta_s}   ")
+                         f"| {rate:9.0f} steps/s | ETA {clock(eta)}   ")
         sys.stderr.flush()
 
     def done(self) -> None:
