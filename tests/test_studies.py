@@ -4,6 +4,7 @@ re-run that skips finished runs, resume from a checkpoint, Ctrl-C)."""
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import importlib
 import os
@@ -21,6 +22,7 @@ from helpers import SCENES, assert_one_line_error
 from tmill.errors import SceneError
 from tmill.frame import Contacts, Frame
 from tmill.io.runfile import RunFile, RunMeta, RunWriter
+from tmill.scene import resolve
 from tmill.studies import regimes
 from tmill.studies.study import load_study
 
@@ -68,8 +70,8 @@ replicas = 2
     assert got == [(w, n, mu, seed) for w in (5.0, 10.0) for n, mu in ((100, 0.3), (120, 0.5))
                    for seed in (1997, 1998)]
     assert all(r.overrides["run.measure_time"] == 0.02 for r in s.runs)
-    assert all(r.scene.seed == r.varied["grains.seed"] and r.scene.n == r.varied["grains.count"]
-               for r in s.runs)
+    assert all(r.scene.grains.seed == r.varied["grains.seed"]
+               and r.scene.n == r.varied["grains.count"] for r in s.runs)
     assert len({r.id for r in s.runs}) == len(s.runs)
     assert s.varied_keys == ["mill.omega", "grains.count", "contact.mu", "grains.seed"]
     assert isinstance(s.runs[0].varied["mill.omega"], float)  # canonical: 5 → 5.0
@@ -151,8 +153,9 @@ def synthetic_run(path: Path, position, velocity, contacts: Contacts, omega: flo
     radius = np.full(n, 0.1)
     mass = np.full(n, 0.08)
     inertia = 0.5 * mass * radius ** 2
-    scene = {"mill": {"diameter": diameter, "omega": omega}, "gravity": {"g": 981.0}}
-    w = RunWriter(path, RunMeta(scene=scene, scene_name="synthetic", dt=0.01),
+    scene = resolve({"name": "synthetic", "mill": {"diameter": diameter, "omega": omega},
+                     "gravity": {"g": 981.0}, "integrator": {"dt": 0.01}})
+    w = RunWriter(path, RunMeta(scene=scene),
                   {"radius": radius, "mass": mass, "inertia": inertia})
     for k in range(frames):
         w.append(Frame(step=k, time=0.01 * k, position=np.asarray(position, float),
@@ -347,6 +350,8 @@ def test_interrupted_run_is_resumed_from_its_checkpoint(cluster, tmp_path):
 
 
 def test_sweep_cli_ctrl_c_keeps_finished_runs_and_continues(tmp_path):
+    from tmill.studies.dask_runner import plan_run
+
     pytest.importorskip("distributed")
     body = '''
 [set]
@@ -356,7 +361,7 @@ def test_sweep_cli_ctrl_c_keeps_finished_runs_and_continues(tmp_path):
 "output.checkpoint_interval" = 0.0
 [zip]
 "mill.omega" = [5.0, 10.0]
-"run.measure_time" = [0.02, 3.0]   # the second is still running at Ctrl-C
+"run.measure_time" = [0.02, 3.0]   # the second is meant to be still running at Ctrl-C
 '''
     p = study_file(tmp_path, body, "cc.toml")
     short, long = load_study(p).runs
@@ -366,24 +371,36 @@ def test_sweep_cli_ctrl_c_keeps_finished_runs_and_continues(tmp_path):
     proc = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True, start_new_session=True)
     csv_path = out / "results.csv"
-    deadline = time.monotonic() + 180
+    # Wait for what the test is about (the first run's row is complete), not for a time.
+    deadline = time.monotonic() + 300  # only a guard against a hang
     while time.monotonic() < deadline and proc.poll() is None:
         rows = read_csv(csv_path) if csv_path.exists() else {}
         if rows.get(short.id, {}).get("status") == "complete":
             break
         time.sleep(0.2)
-    os.killpg(proc.pid, signal.SIGINT)  # Ctrl-C reaches the whole process group
+    with contextlib.suppress(ProcessLookupError):  # the sweep may have ended by itself
+        os.killpg(proc.pid, signal.SIGINT)  # Ctrl-C reaches the whole process group
     _, err = proc.communicate(timeout=120)
     rows = read_csv(csv_path)
-    assert rows[short.id]["status"] == "complete"
-    if proc.returncode == 130:  # (0 if the long run happened to finish first)
+    assert rows[short.id]["status"] == "complete", err
+    if proc.returncode == 130:
         assert "interrupted" in err and "run the same command again" in err
         assert rows[long.id]["status"] == "interrupted"
+    else:  # the whole sweep had finished before Ctrl-C arrived
+        assert proc.returncode == 0, err
+    # What the next sweep must do with the second run follows from its files, whatever the
+    # moment of Ctrl-C was: a worker may still finish a run while the cluster shuts down.
+    expected, _, _ = plan_run(long, out / "runs")
     again = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, timeout=300)
     assert again.returncode == 0, again.stderr
     rows = read_csv(csv_path)
     assert rows[short.id]["action"] == "skip"
+    # (a resume falls back to a restart when the file or checkpoint cannot be read)
+    assert rows[long.id]["action"] in ({expected, "restart"} if expected == "resume"
+                                       else {expected})
     assert rows[long.id]["status"] == "complete"
     with RunFile(out / "runs" / f"{long.id}.h5") as rf:
         assert rf.status == "complete" and rf.n_frames == 300
-    assert "[2/2] complete" in again.stderr and "Traceback" not in err + again.stderr
+    # A run the second sweep had to do is reported as it finishes; a skipped one is not.
+    assert ("[2/2] complete" in again.stderr) == (expected != "skip"), again.stderr
+    assert "Traceback" not in err + again.stderr

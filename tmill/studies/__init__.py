@@ -9,7 +9,8 @@ classified into drum regimes and plotted. See docs/studies.md.
 Importing this package imports neither Taichi nor Dask (both load when a study runs).
 """
 
-from tmill.studies.dask_runner import StudyInterrupted, StudyResults, run_study
+from tmill.studies.dask_runner import StudyInterrupted, run_study
+from tmill.studies.results import StudyResults
 from tmill.studies.study import RunSpec, Study, load_study
 
 __all__ = ["RunSpec", "Study", "StudyInterrupted", "StudyResults", "load_study", "run_study"]

@@ -2,8 +2,8 @@
 
 - ``power.png``: mill power draw Ω⟨τ_wall⟩ (W) against Ω/Ω_c, with block-error bars;
 - ``angles.png``: centre-of-mass angle and dynamic angle of repose against the Froude number;
-- ``regimes.png``: regime map — the measured regime of each run against Fr next to the bands notes
-  §6 (Mellmann 2001) expect for a gripping wall, and the classification criteria against Fr with
+- ``regimes.png``: regime map — the measured regime of each run against Fr next to the bands
+  Mellmann (2001) expects for a gripping wall, and the classification criteria against Fr with
   their thresholds; with a second varied parameter, also Fr × that parameter coloured by regime.
 
 Runs are grouped into series by the varied keys other than ``mill.omega`` and ``grains.seed``
@@ -200,7 +200,7 @@ def regime_figure(rows: Sequence[dict[str, Any]], title: str = ""):
         if math.isfinite(f) and f > 0:
             ax.plot(f, 0.25, "o", color=regimes.COLOURS.get(reg, "k"), ms=7, mec="k", mew=0.4)
     ax.set_ylim(0, 1)
-    ax.set_yticks([0.25, 0.78], ["measured", "notes §6\n(gripping wall)"], fontsize=7)
+    ax.set_yticks([0.25, 0.78], ["measured", "Mellmann 2001\n(gripping wall)"], fontsize=7)
     ax.set_xscale("log")
     ax.set_xlim(lo, hi)
     ax.set_title(f"{title}: regime map" if title else "regime map", fontsize=9)

@@ -68,8 +68,8 @@ METRICS = ("airborne_fraction", "contact_free_fraction", "corotating_fraction",
            "wall_speed_ratio", "com_radius_fraction", "repose_angle_deg", "surface_bow",
            "frames_used")
 
-#: Froude-number bands of the regimes for a gripping wall (Mellmann 2001, notes §6), lower and
-#: upper Fr; the bands overlap.
+#: Froude-number bands of the regimes for a gripping wall (Mellmann 2001), lower and upper Fr;
+#: the bands overlap.
 MELLMANN_BANDS: dict[str, tuple[float, float]] = {
     "slipping": (0.0, 1e-4), "rolling": (1e-4, 1e-2), "cascading": (1e-3, 1e-1),
     "cataracting": (1e-1, 1.0), "centrifuging": (1.0, math.inf),
@@ -87,7 +87,7 @@ def critical_omega(diameter: float, g: float) -> float:
 
 
 def expected_regimes(fr: float) -> list[str]:
-    """The regimes notes §6 (Mellmann 2001) expect at Froude number ``fr`` (bands overlap)."""
+    """The regimes Mellmann (2001) expects at Froude number ``fr`` (bands overlap)."""
     return [k for k, (lo, hi) in MELLMANN_BANDS.items() if lo <= fr < hi]
 
 
@@ -111,8 +111,7 @@ def _measure(rf: RunFile, max_frames: int) -> dict[str, Any]:
     if nf == 0 or not rf.drum_diameter:
         return out
     half = 0.5 * float(rf.drum_diameter)
-    mill = rf.scene.get("mill") or {}
-    omega = float(mill.get("omega", 0.0))
+    omega = float(rf.scene.mill.omega) if rf.scene.mill is not None else 0.0
     frames = np.unique(np.linspace(0, nf - 1, min(nf, max_frames)).round().astype(int))
     radius, mass = rf.radius, rf.mass
     n = radius.shape[0]

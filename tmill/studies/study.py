@@ -31,12 +31,14 @@ stable id made from its varied values and a hash of all its overrides, e.g.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import difflib
 import hashlib
 import itertools
 import json
 import math
 import re
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -245,24 +247,20 @@ def run_id(varied: dict[str, Any], overrides: dict[str, Any]) -> str:
     return f"{slug}-{digest}"
 
 
-def load_study(
-    study: str | Path | dict[str, Any], *, load_scenes: bool = True
-) -> Study:
-    """Read, validate and expand a study (a TOML path or a dict of the same structure; a dict's
-    ``base`` is relative to the current directory). Every run's scene is loaded and validated
-    unless ``load_scenes=False`` (then only the keys and values are checked)."""
+def _source(study: str | Path | dict[str, Any]
+            ) -> tuple[Path | None, dict[str, Any], str, str | None, str, Path]:
+    """``(path, raw, source, where, default_name, base_dir)`` of a study path or dict."""
     if isinstance(study, (str, Path)):
-        path: Path | None = Path(study)
+        path = Path(study)
         raw, source = _read(path)
-        where: str | None = str(path)
-        default_name = path.stem
-        base_dir = path.resolve().parent
-    elif isinstance(study, dict):
-        path, raw, source, where, default_name = None, copy.deepcopy(study), "", None, "study"
-        base_dir = Path.cwd()
-    else:
-        raise SceneError("study", f"expected a path or a dict, got {type(study).__name__}")
+        return path, raw, source, str(path), path.stem, path.resolve().parent
+    if isinstance(study, dict):
+        return None, copy.deepcopy(study), "", None, "study", Path.cwd()
+    raise SceneError("study", f"expected a path or a dict, got {type(study).__name__}")
 
+
+def _top_keys(raw: dict[str, Any], where: str | None, default_name: str) -> dict[str, Any]:
+    """The validated top-level keys (name, description, base, replicas), defaults filled in."""
     known = {k.name: k for k in STUDY_KEYS}
     for k in raw:
         if k not in known and k not in TABLES:
@@ -279,15 +277,17 @@ def load_study(
                              '"../mill-base.toml" (relative to the study file)', where)
         else:
             top[key.name] = key.default
-    name = top["name"] or default_name
-    if not re.fullmatch(r"[A-Za-z0-9._+-]+", name):
-        raise SceneError("name", f"{name!r}: use letters, digits and . _ + - only (it names the "
-                         "output folder)", where)
+    top["name"] = top["name"] or default_name
+    if not re.fullmatch(r"[A-Za-z0-9._+-]+", top["name"]):
+        raise SceneError("name", f"{top['name']!r}: use letters, digits and . _ + - only (it "
+                         "names the output folder)", where)
+    return top
 
-    base = (base_dir / top["base"]).resolve()
-    if not base.is_file():
-        raise SceneError("base", f"base scene {top['base']!r} not found (looked for {base})", where)
 
+def _tables(raw: dict[str, Any], replicas: int, where: str | None
+            ) -> tuple[dict[str, Any], dict[str, list[Any]], dict[str, list[Any]], dict[str, str]]:
+    """``(set, grid, zip, owner)``: the three tables with checked keys and values, and which
+    table gives each key; one key per table, zip lists of equal length."""
     tables: dict[str, dict[str, Any]] = {}
     for t in TABLES:
         value = raw.get(t, {})
@@ -298,7 +298,6 @@ def load_study(
              for k, v in tables["set"].items()}
     grid = _lists(tables["grid"], "grid", where)
     zipped = _lists(tables["zip"], "zip", where)
-
     owner: dict[str, str] = {}
     for t, keys in (("set", fixed), ("grid", grid), ("zip", zipped)):
         for k in keys:
@@ -313,10 +312,16 @@ def load_study(
             if len(v) != n:
                 raise SceneError(f"zip.{k}", f"has {len(v)} values but zip.{first} has {n}; "
                                  "lists in [zip] run in lockstep and need equal lengths", where)
-    replicas = int(top["replicas"])
     if replicas > 1 and owner.get("grains.seed") in ("grid", "zip"):
         raise SceneError("replicas", f"cannot be combined with grains.seed in "
                          f"[{owner['grains.seed']}]; list the seeds there instead", where)
+    return fixed, grid, zipped, owner
+
+
+def _scene_loader(base: Path, base_name: str, owner: dict[str, str], where: str | None
+                  ) -> Callable[[dict[str, Any], str | None], Scene]:
+    """``load(overrides, run_id)``: the base scene with overrides, its errors named by the study
+    table that gave the key (and the run)."""
 
     def load(overrides: dict[str, Any], run: str | None) -> Scene:
         try:
@@ -327,14 +332,17 @@ def load_study(
             label = f"{table}.{key}" if table else key
             msg = _message(err)
             if not table and err.source and Path(err.source).resolve() == base:
-                msg += f" (in the base scene {top['base']})"
+                msg += f" (in the base scene {base_name})"
             if run:
                 msg += f" (run {run})"
             raise SceneError(label, msg, where) from None
 
-    first_scene = load(fixed, None)
-    base_seed = int(fixed.get("grains.seed", first_scene.seed))
+    return load
 
+
+def _expand(fixed: dict[str, Any], grid: dict[str, list[Any]], zipped: dict[str, list[Any]],
+            replicas: int, base_seed: int, where: str | None) -> list[RunSpec]:
+    """The runs: the grid's product (first key slowest) × the zip rows × the replicas."""
     grid_rows = list(itertools.product(*grid.values())) if grid else [()]
     zip_rows = list(zip(*zipped.values(), strict=True)) if zipped else [()]
     runs: list[RunSpec] = []
@@ -353,8 +361,30 @@ def load_study(
                                      "repeated value", where)
                 seen[rid] = len(runs)
                 runs.append(RunSpec(rid, len(runs), overrides, varied, r))
+    return runs
+
+
+def load_study(
+    study: str | Path | dict[str, Any], *, load_scenes: bool = True
+) -> Study:
+    """Read, validate and expand a study (a TOML path or a dict of the same structure; a dict's
+    ``base`` is relative to the current directory). Every run's scene is loaded and validated
+    unless ``load_scenes=False`` (then only the keys and values are checked)."""
+    path, raw, source, where, default_name, base_dir = _source(study)
+    top = _top_keys(raw, where, default_name)
+    base = (base_dir / top["base"]).resolve()
+    if not base.is_file():
+        raise SceneError("base", f"base scene {top['base']!r} not found (looked for {base})", where)
+    replicas = int(top["replicas"])
+    fixed, grid, zipped, owner = _tables(raw, replicas, where)
+    load = _scene_loader(base, top["base"], owner, where)
+    first_scene = load(fixed, None)
+    base_seed = int(fixed.get("grains.seed", first_scene.grains.seed))
+    runs = _expand(fixed, grid, zipped, replicas, base_seed, where)
     if load_scenes:
-        runs = [RunSpec(r.id, r.index, r.overrides, r.varied, r.replica,
-                        first_scene if not r.varied else load(r.overrides, r.id)) for r in runs]
-    return Study(name=name, description=top["description"], path=path, base=base, fixed=fixed,
-                 grid=grid, zipped=zipped, replicas=replicas, runs=tuple(runs), source=source)
+        # Runs that vary nothing share the first scene instead of loading it again.
+        runs = [dataclasses.replace(r, scene=load(r.overrides, r.id) if r.varied else first_scene)
+                for r in runs]
+    return Study(name=top["name"], description=top["description"], path=path, base=base,
+                 fixed=fixed, grid=grid, zipped=zipped, replicas=replicas, runs=tuple(runs),
+                 source=source)
