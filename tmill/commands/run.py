@@ -38,7 +38,9 @@ def main(args: argparse.Namespace) -> int:
         out = Path(args.resume)
     else:
         overrides = dict(parse_override(o) for o in args.overrides)
-        scene = load_scene(args.scene, overrides=overrides)
+        from tmill.paths import scene_path
+
+        scene = load_scene(scene_path(args.scene), overrides=overrides)
         out = Path(args.out) if args.out else Path("runs") / f"{scene.name}.h5"
     progress = False if args.quiet else None
     from tmill import runner
