@@ -8,4 +8,5 @@ A command module defines ``register(subparsers)``, which adds its parser and set
 #: Sub-command modules in the order ``tmill --help`` lists them.
 COMMANDS = (
     "run", "bench", "analyze", "figures", "paper", "render", "accuracy", "sweep", "export", "xdmf",
+    "schema",
 )
