@@ -11,8 +11,8 @@ between lattice neighbours, moved slightly every frame. Reported per backend, in
 - ``render``: :meth:`Renderer.render` with precomputed chain bonds and the caption;
 - ``render+encode``: the same into an H.264 MP4 through :class:`FrameSink` (ffmpeg runs in its own
   process, so on a multi-core machine encoding overlaps rendering);
-- ``+chains``: what ``tmill render`` does per frame: force chains from
-  :mod:`tmill.analysis.chains` (when importable), caption, render, encode.
+- ``+chains``: what ``tmill render`` does per frame: force chains by its rule
+  (:func:`tmill.commands.render.chain_rule`, the paper's ForceChains), caption, render, encode.
 
 The first frame (window creation, kernel compilation) is excluded from every figure.
 """
@@ -66,11 +66,12 @@ def synthetic_frames(n_frames: int, n: int = 800, seed: int = 1) -> list[Frame]:
 
 
 def bench(backend: str, frames: list[Frame], size: int, scene: str) -> dict[str, float]:
-    from tmill.render import FrameSink, Renderer, chain_bonds, make_caption, render_frame
+    from tmill.commands.render import chain_rule
+    from tmill.render import FrameSink, Renderer, make_caption, render_frame
 
     r = Renderer(size, backend)
-    bonds = [chain_bonds(f) for f in frames[:1]]
-    fixed = bonds[0] if bonds[0] is not None else np.zeros((0, 2), int)
+    bonds_of = chain_rule()  # the renderer draws the bonds it is given; this is tmill render's
+    fixed = bonds_of(frames[0])
     r.render(frames[0], fixed, make_caption(frames[0], scene))  # warm-up
     out: dict[str, float] = {"backend_active": 0.0}
     rest = frames[1:]
@@ -87,10 +88,10 @@ def bench(backend: str, frames: list[Frame], size: int, scene: str) -> dict[str,
                 sink.add(r.render(f, fixed, make_caption(f, scene)))
         out["render+encode"] = len(rest) / (time.perf_counter() - t)  # includes ffmpeg's finish
         with FrameSink(mp4, None, fps=30, overwrite=True) as sink:
-            sink.add(render_frame(r, frames[0], scene))
+            sink.add(render_frame(r, frames[0], scene, bonds=bonds_of))
             t = time.perf_counter()
             for f in rest:
-                sink.add(render_frame(r, f, scene))
+                sink.add(render_frame(r, f, scene, bonds=bonds_of))
         out["+chains"] = len(rest) / (time.perf_counter() - t)
         out["mp4_kB"] = mp4.stat().st_size / 1e3
     out["n_bonds"] = float(len(fixed))

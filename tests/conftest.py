@@ -3,6 +3,8 @@
 Tests marked ``@pytest.mark.ggui`` need a Vulkan device (Taichi GGUI). Whether one can be created
 is asked once per session, in a fresh interpreter (never fork a process that has started Taichi,
 and a broken driver may crash the process that tries), and only when such a test is about to run.
+Without one they skip; with ``TMILL_REQUIRE_GGUI=1`` (set by .ci/run, which installs the driver)
+they fail instead, so a broken driver install cannot pass as a green run of skips.
 """
 
 from __future__ import annotations
@@ -18,6 +20,8 @@ import pytest
 
 #: Debian's CPU Vulkan driver (lavapipe); .ci/run installs it, so CI runs the GGUI tests.
 VULKAN_PACKAGE = "mesa-vulkan-drivers"
+#: Set to 1 to turn the GGUI tests' skip (no Vulkan device) into a failure.
+REQUIRE_GGUI = "TMILL_REQUIRE_GGUI"
 
 # One offscreen window and one read-back: what the GGUI backend does first. os._exit skips the
 # window's destruction at exit, which would write imgui.ini into the working directory.
@@ -65,6 +69,8 @@ def pytest_runtest_setup(item):
     # Before fixtures are set up, so a module-scoped GGUI renderer is never attempted.
     if item.get_closest_marker("ggui") is not None:
         reason = ggui_unavailable()
+        if reason and os.environ.get(REQUIRE_GGUI) == "1":
+            pytest.fail(f"{reason}; {REQUIRE_GGUI}=1 asks for GGUI", pytrace=False)
         if reason:
             pytest.skip(reason)
 
