@@ -93,7 +93,7 @@ SECTIONS = "grains|contact|mill|walls|gravity|integrator|run|output|engine"
 #: ``scene.get("contact")``, ``scene.contact["mu"]`` ... (building an input dict is fine).
 SECTION_KEY = re.compile(
     rf"""scene\w*\.data\b|scene\w*(\[["']|\.get\(["'])({SECTIONS})["']"""
-    rf"""|scene\w*\.({SECTIONS})\[""")
+    rf"""|scene\w*\.({SECTIONS})\[["']""")
 
 
 @pytest.mark.parametrize("path", [p for p in _modules() if _top(p) != "scene"],

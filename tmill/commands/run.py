@@ -12,7 +12,8 @@ from tmill.runtime import ARCHES
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("run", help="run a scene into an HDF5 run file",
                        description="Run a scene: settle, spin up, record frames.")
-    p.add_argument("scene", nargs="?", help="scene TOML file (with --resume: omit)")
+    p.add_argument("scene", nargs="?", help="a scene file, or a shipped scene's name such as "
+                   "mill-omega10 (with --resume: omit)")
     p.add_argument("--out", help="run file to write (default: runs/<scene name>.h5)")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override a scene key, e.g. --set mill.omega=2.0 (repeatable)")

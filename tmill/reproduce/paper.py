@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from tmill.errors import OutputError, TmillError
+from tmill.paths import shipped_scenes_dir
 from tmill.reproduce.claims import Claim, evaluate_claims
 from tmill.reproduce.report import write_report
 
@@ -42,11 +43,11 @@ QUICK_OVERRIDES: dict[str, Any] = {
 
 
 def default_scenes_dir() -> Path:
-    """``./scenes`` if it holds the paper scenes, else the repository's ``scenes`` folder."""
+    """``./scenes`` if it holds the paper scenes, else the scenes shipped with tmill."""
     here = Path("scenes")
     if all((here / s).exists() for s in PAPER_SCENES):
         return here
-    return Path(__file__).resolve().parents[2] / "scenes"
+    return shipped_scenes_dir()
 
 
 def _say(msg: str) -> None:
