@@ -1,5 +1,6 @@
 """Shared fixtures. Taichi is initialised lazily by the first Simulation (CPU backend).
 
+Tests that start subprocesses are marked ``cli`` (a quick loop: ``-m 'not cli'``).
 Tests marked ``@pytest.mark.ggui`` need a Vulkan device (Taichi GGUI). Whether one can be created
 is asked once per session, in a fresh interpreter (never fork a process that has started Taichi,
 and a broken driver may crash the process that tries), and only when such a test is about to run.
@@ -62,6 +63,15 @@ def ggui_unavailable() -> str | None:
 def pytest_configure(config):
     config.addinivalue_line(
         "markers", f"ggui: needs a Vulkan device for Taichi GGUI (Debian: {VULKAN_PACKAGE})")
+
+
+def pytest_collection_modifyitems(config, items):
+    # Everything under tests/cli/ and every test using the run_cli fixture starts subprocesses;
+    # the few others that do carry @pytest.mark.cli themselves.
+    cli_dir = Path(__file__).parent / "cli"
+    for item in items:
+        if "run_cli" in getattr(item, "fixturenames", ()) or cli_dir in Path(item.path).parents:
+            item.add_marker(pytest.mark.cli)
 
 
 @pytest.hookimpl(tryfirst=True)

@@ -329,6 +329,7 @@ def test_files_that_cannot_be_analysed(tmp_path):
     assert "\n" not in str(err.value) and "broken.h5" in str(err.value)
 
 
+@pytest.mark.cli
 def test_analysis_works_without_taichi(tmp_path):
     # Block the taichi import in a fresh interpreter: the whole analysis package, figures included,
     # must import and run on a machine without Taichi.
@@ -348,7 +349,7 @@ def test_analysis_works_without_taichi(tmp_path):
     )
     import os
 
-    root = Path(__file__).resolve().parents[1]
+    root = Path(__file__).resolve().parents[2]
     env = {**os.environ, "PYTHONPATH": str(root), "MPLBACKEND": "Agg"}
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=root,
                          env=env, timeout=120)

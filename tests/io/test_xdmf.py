@@ -121,6 +121,7 @@ def test_labels_of_fewer_frames_list_only_those(tmp_path):
         assert f["chain_label"].attrs["run"] == "rows.h5"
 
 
+@pytest.mark.cli
 def test_io_imports_nothing_from_the_analysis():
     import subprocess
     import sys

@@ -106,6 +106,7 @@ def test_box_without_a_drum_holds_every_grain():
     assert box_of(pos, np.array([0.1, 0.2]), 8.0) == (8.0, 8.0)
 
 
+@pytest.mark.cli
 def test_missing_gsd_is_one_line_with_the_install_hint(run, tmp_path):
     out = str(tmp_path / "x.gsd")
     code = ("import sys; sys.modules['gsd'] = None; from tmill.cli import main; "

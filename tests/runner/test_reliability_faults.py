@@ -24,6 +24,9 @@ import pytest
 from helpers import SCENES, assert_one_line_error, assert_same_datasets
 from tmill.io import RunFile
 
+# Every test here runs tmill in a subprocess (kills, signals, file-size limits, locks).
+pytestmark = pytest.mark.cli
+
 SMALL = SCENES / "tests" / "small-mill.toml"
 # 20 frames (36 000 steps, a few seconds), a checkpoint at every frame so SIGKILL can resume.
 SETS = ["--set", "run.measure_time=0.1", "--set", "output.checkpoint_interval=0"]

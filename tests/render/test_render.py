@@ -246,12 +246,13 @@ FRESH_FRAME = """
 
 def _run_fresh(code: str, cwd: Path, **env: str) -> subprocess.CompletedProcess:
     full = dict(os.environ, **env)
-    repo = Path(__file__).resolve().parents[1]
+    repo = Path(__file__).resolve().parents[2]
     full["PYTHONPATH"] = os.pathsep.join([str(repo), full.get("PYTHONPATH", "")])
     return subprocess.run([sys.executable, "-c", textwrap.dedent(code)], env=full, cwd=cwd,
                           capture_output=True, text=True, timeout=120)
 
 
+@pytest.mark.cli
 def test_real_fallback_without_vulkan(tmp_path):
     """No Vulkan driver at all (fresh interpreter): every way in falls back to legacy, says so once,
     and rendering imports no tmill.analysis (the renderer draws the bonds it is given)."""
@@ -276,6 +277,7 @@ def test_real_fallback_without_vulkan(tmp_path):
     assert res.stderr.count("GGUI unavailable") == 1
 
 
+@pytest.mark.cli
 @pytest.mark.ggui
 def test_ggui_sizes_switch_and_exit_cleanly(tmp_path):
     """Renderers of different sizes take turns with the one GGUI window; the process exits with
@@ -483,10 +485,11 @@ def test_live_renderer(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["live.mp4"]
 
 
+@pytest.mark.cli
 def test_run_render_matches_offline_render(tmp_path):
     """``tmill run --render`` and ``tmill render`` of the same run give the same video (one code
     path: the run loop calls the same renderer on each recorded frame)."""
-    repo = Path(__file__).resolve().parents[1]
+    repo = Path(__file__).resolve().parents[2]
     scene = repo / "scenes" / "tests" / "small-mill.toml"
     if not scene.exists():
         pytest.skip("small-mill test scene not present")

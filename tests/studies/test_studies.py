@@ -312,6 +312,7 @@ def test_study_with_a_failing_run_then_rerun_skips_finished_runs(cluster, tmp_pa
     assert [r["status"] for r in res3.rows[:2]] == ["complete", "complete"]
 
 
+@pytest.mark.cli
 def test_interrupted_run_is_resumed_from_its_checkpoint(cluster, tmp_path):
     from tmill.studies import run_study
 
@@ -349,6 +350,7 @@ def test_interrupted_run_is_resumed_from_its_checkpoint(cluster, tmp_path):
     assert not ckpt.exists()
 
 
+@pytest.mark.cli
 def test_sweep_cli_ctrl_c_keeps_finished_runs_and_continues(tmp_path):
     from tmill.studies.dask_runner import plan_run
 
