@@ -5,12 +5,12 @@ since the last build, rebuild the Verlet list at the predicted positions → for
 drum, straight walls, gravity), with the crossing correction for contacts that started or ended
 since the previous force evaluation (contacts/crossing.py; ``x_prev`` holds the positions of
 that evaluation) → correct every grain → guards (NaN; overlaps are checked where they are
-computed). Inside one call the corrector of a step and the predictor of the next run in one pass over the grains. ``advance``
-runs K such steps in one serial kernel call: at N ≲ 10⁴ on a CPU the ~20 µs launch cost of a kernel
-would otherwise dominate, and a serial loop makes the force summation order, hence the result,
-bitwise reproducible. Large N and GPUs take the parallel step instead (parallel/), built from
-the same Taichi functions (``Kernels.parts``); its frames and start-up still use the serial
-``measure`` and ``run`` here.
+computed). Inside one call the corrector of a step and the predictor of the next run in one pass
+over the grains. ``advance`` runs K such steps in one serial kernel call: at N ≲ 10⁴ on a CPU
+the ~20 µs launch cost of a kernel would otherwise dominate, and a serial loop makes the force
+summation order, hence the result, bitwise reproducible. Large N and GPUs take the parallel step
+instead (parallel/), built from the same Taichi functions (``Kernels.parts``); its frames and
+start-up still use the serial ``measure`` and ``run`` here.
 
 Frame quantities (pressure, contact list) come from ``measure``, which evaluates the same force
 routine at the current state without touching the integration state, so recording frames does
@@ -78,7 +78,7 @@ class Kernels:
 
 def _make_kernels(spec: Spec, st: State, parts: StepParts) -> tuple[Callable, ...]:
     n, dt = spec.n, spec.dt
-    crossings, track = spec.crossing_correction, spec.track_dissipation
+    crossings = spec.crossing_correction
     rebuild_d2 = spec.rebuild_d2
     valid_d2 = (0.5 * spec.skin) ** 2  # the list is exact up to skin/2
     q = st.q
@@ -87,6 +87,7 @@ def _make_kernels(spec: Spec, st: State, parts: StepParts) -> tuple[Callable, ..
     touched, forces = parts.neighbours.touched, parts.forces.forces
     acceleration = parts.stepping.acceleration
     predict_all, correct_all = parts.stepping.predict_all, parts.stepping.correct_all
+    add_step_sums = parts.stepping.add_step_sums
 
     @ti.kernel
     def run(mode: ti.i32, nsteps: ti.i32, omega: ti.f64, step0: ti.i64) -> ti.i32:
@@ -121,12 +122,7 @@ def _make_kernels(spec: Spec, st: State, parts: StepParts) -> tuple[Callable, ..
                             for i in range(n):
                                 q[2, i] = 0.5 * dt * dt * acceleration(i)
                         else:
-                            st.torque_sum[None] += torque
-                            st.torque_steps[None] += 1
-                            st.work[None] += torque * omega * dt
-                            if ti.static(track):
-                                st.diss_n[None] += power_n * dt
-                                st.diss_t[None] += power_t * dt
+                            add_step_sums(torque, omega, power_n, power_t)
                             maxd2 = correct_all(step, s < nsteps - 1)
                             st.steps_done[None] += 1
         return st.steps_done[None]

@@ -4,18 +4,18 @@ The list holds each pair (i, j) with |r_i − r_j| < R_i + R_j + skin at the tim
 (positions saved in ``x_ref``) exactly once, under one of its two grains (half stencil). It
 stays exact while no grain has moved more than skin/2 since then; the kernels check that after
 every prediction and rebuild when needed. This build is serial and scans cells in a fixed order,
-so the list — and with it the order of force summation — is a deterministic function of ``x_ref``
-and the slot order; the parallel step's build (parallel/build.py) produces the same list slot
-for slot.
+so the list — and with it the order of force summation — is a deterministic function of
+``x_ref`` and the slot order; the parallel step's build (parallel/build.py) produces the same
+list slot for slot.
 
 With ``spatial_sort`` every :data:`SORT_EVERY`-th build (counting all builds of the run) also
 moves the grains into cell order (the counting sort's output, stable within a cell): a grain's
 partners then sit a few slots away in memory, not anywhere among N (docs/model.md). Between
-sorts grains move less than a cell, so the order stays nearly sorted. ``ident[k]`` is the scene's index of the grain in slot k;
-:class:`~tmill.engine.simulation.Simulation` maps every result back through it. A build that
-keeps the slot order (``may_sort`` false) from a checkpoint's slots and ``x_ref`` reproduces its
-list exactly, whether or not the build it replaces sorted (a stable sort of sorted slots keeps
-them).
+sorts grains move less than a cell, so the order stays nearly sorted. ``ident[k]`` is the
+scene's index of the grain in slot k; :class:`~tmill.engine.simulation.Simulation` maps every
+result back through it. A build that keeps the slot order (``may_sort`` false) from a
+checkpoint's slots and ``x_ref`` reproduces its list exactly, whether or not the build it
+replaces sorted (a stable sort of sorted slots keeps them).
 """
 
 # No "from __future__ import annotations": Taichi reads ti.template() annotations as objects.

@@ -20,18 +20,22 @@ class Stepping:
     """``acceleration_of(i, f)`` and ``acceleration(i)``: (a_x, a_y, α) under a force and
     torque (gravity included); ``correct_and_test(i, a, then_predict)``: correct, maybe
     predict, return the squared displacement since the list build (not finite after a
-    blow-up); ``predict_all()`` and ``correct_all(step, then_predict)``: the serial sweeps."""
+    blow-up); ``predict_all()`` and ``correct_all(step, then_predict)``: the serial sweeps;
+    ``add_step_sums(torque, omega, power_n, power_t)``: one step's drum torque (dyn cm) and
+    dissipation rates (erg/s) into the run's accumulators (torque average, wall work, ledger)."""
 
     acceleration_of: Callable
     acceleration: Callable
     correct_and_test: Callable
     predict_all: Callable
     correct_all: Callable
+    add_step_sums: Callable
 
 
 def make_stepping(spec: Spec, st: State, access: GrainAccess, integ: Integrator,
                   nb: Neighbours) -> Stepping:
     n, gravity, crossings = spec.n, spec.gravity, spec.crossing_correction
+    dt, track = spec.dt, spec.track_dissipation
     q = st.q
 
     @ti.func
@@ -95,6 +99,15 @@ def make_stepping(spec: Spec, st: State, access: GrainAccess, integ: Integrator,
             maxd2 = ti.max(maxd2, d2)
         return maxd2
 
+    @ti.func
+    def add_step_sums(torque, omega, power_n, power_t):
+        st.torque_sum[None] += torque
+        st.torque_steps[None] += 1
+        st.work[None] += torque * omega * dt
+        if ti.static(track):
+            st.diss_n[None] += power_n * dt
+            st.diss_t[None] += power_t * dt
+
     return Stepping(acceleration_of=acceleration_of, acceleration=acceleration,
                     correct_and_test=correct_and_test, predict_all=predict_all,
-                    correct_all=correct_all)
+                    correct_all=correct_all, add_step_sums=add_step_sums)

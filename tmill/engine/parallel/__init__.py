@@ -1,34 +1,34 @@
 """The parallel step: the same physics as kernels.py, for large N and for GPUs.
 
 Per step: if some grain moved more than 0.45 × skin since the last build, the parallel build of
-the Verlet list (build.py, slot for slot the serial build's result); then the step. Two
-schemes compute the forces:
+the Verlet list (build.py, slot for slot the serial build's result); then the step. Two schemes
+compute the forces:
 
-- **strips** (CPU threads, ``spec.parallel == "strips"``, strips.py). At every build the grid's cell
-  columns are cut into :data:`STRIPS` strips of about equal grain counts. The half list pairs a
-  grain only with grains of its own cell column or the next, so a strip's pairs touch grains
-  of that strip and the next: the even strips run in parallel, then the odd ones, each strip
-  serially over its grains with the serial step's own routine (``grain_forces``: a pair's force
-  computed once and added to both grains), its crossing corrections at its end. Odd strip s
-  then completes the forces of strips s and s + 1, which no other thread touches in that
-  phase, so it corrects and predicts their grains while they are in its cache. Threads take
-  the strips of a phase from an integer counter (dynamic load balance) and wait on counters
-  of strips done between the phases and the steps, so one launch — one parallel task, one
-  wake-up of the threads — runs all the steps up to the next list build; a strip's sums do not
-  depend on which thread computed it.
-- **pairs** (GPUs, ``"pairs"``, pairs.py). Every listed pair's force is written to its list
-  slot (parallel over grains); each grain then gathers its force in a fixed order — its own slots, the slots
-  that list it as the partner (the transposed list, ascending), the drum, the walls — and is
-  corrected and predicted (parallel over blocks of grains). Every pair is visited from both
-  grains and its force stored and read back: more work, but parallel over N, not over strips.
+- **strips** (CPU threads, ``spec.parallel == "strips"``, strips.py). At every build the grid's
+  cell columns are cut into :data:`STRIPS` strips of about equal grain counts. The half list
+  pairs a grain only with grains of its own cell column or the next, so a strip's pairs touch
+  grains of that strip and the next: the even strips run in parallel, then the odd ones, each
+  strip serially over its grains with the serial step's own routine (``grain_forces``: a pair's
+  force computed once and added to both grains), its crossing corrections at its end. Odd strip
+  s then completes the forces of strips s and s + 1, which no other thread touches in that
+  phase, so it corrects and predicts their grains while they are in its cache. Threads take the
+  strips of a phase from an integer counter (dynamic load balance) and wait on counters of
+  strips done between the phases and the steps, so one launch — one parallel task, one wake-up
+  of the threads — runs all the steps up to the next list build; a strip's sums do not depend on
+  which thread computed it.
+- **pairs** (GPUs, ``"pairs"``, pairs.py). Every listed pair's force is written to its list slot
+  (parallel over grains); each grain then gathers its force in a fixed order — its own slots,
+  the slots that list it as the partner (the transposed list, ascending), the drum, the walls —
+  and is corrected and predicted (parallel over blocks of grains). Every pair is visited from
+  both grains and its force stored and read back: more work, but parallel over N, not over
+  strips.
 
-At a step's end, the strips' or blocks' sums of drum torque and dissipation are added in a
-fixed order to the run's accumulators (by one thread). No float is summed in a
-thread-dependent order (the largest displacement is a per-block maximum; the build's integer
-atomics are sorted away; the fault record takes the lowest faulting slot), so either scheme is
-bitwise the same for any number of threads; neither is bitwise the serial path's (the force
-sums run in another order). Frames (``measure``) and the start-up (``initialise``) use the
-serial kernels.
+At a step's end, the strips' or blocks' sums of drum torque and dissipation are added in a fixed
+order to the run's accumulators (by one thread). No float is summed in a thread-dependent order
+(the largest displacement is a per-block maximum; the build's integer atomics are sorted away;
+the fault record takes the lowest faulting slot), so either scheme is bitwise the same for any
+number of threads; neither is bitwise the serial path's (the force sums run in another order).
+Frames (``measure``) and the start-up (``initialise``) use the serial kernels.
 """
 
 # No "from __future__ import annotations": Taichi reads kernel annotations as objects.

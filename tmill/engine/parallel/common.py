@@ -36,7 +36,7 @@ class StepEnd:
 
 
 def make_step_end(spec: Spec, st: State, f: StepParts, fb: ti.FieldsBuilder) -> StepEnd:
-    n, dt = spec.n, spec.dt
+    n = spec.n
     nblocks = (n + BLOCK - 1) // BLOCK
     # The per-block maximum, not a float atomic on one address: the cores would pass that
     # cache line back and forth for every grain.
@@ -47,7 +47,7 @@ def make_step_end(spec: Spec, st: State, f: StepParts, fb: ti.FieldsBuilder) -> 
     fb.dense(ti.i, nblocks).place(part)
     pos, record_fault = f.access.pos, f.access.record_fault
     acceleration_of, correct_and_test = f.stepping.acceleration_of, f.stepping.correct_and_test
-    crossings, track = spec.crossing_correction, spec.track_dissipation
+    add_step_sums, crossings = f.stepping.add_step_sums, spec.crossing_correction
 
     @ti.func
     def max_of_blocks():
@@ -83,12 +83,7 @@ def make_step_end(spec: Spec, st: State, f: StepParts, fb: ti.FieldsBuilder) -> 
         elif k < n:
             record_fault(FAULT_NAN, step, k, 0.0)
         maxd2[None] = largest_d2
-        st.torque_sum[None] += torque
-        st.torque_steps[None] += 1
-        st.work[None] += torque * omega * dt
-        if ti.static(track):
-            st.diss_n[None] += power_n * dt
-            st.diss_t[None] += power_t * dt
+        add_step_sums(torque, omega, power_n, power_t)
         st.steps_done[None] += 1
 
     return StepEnd(part=part, maxd2=maxd2, active=active, nblocks=nblocks,
