@@ -1,10 +1,11 @@
-"""``tmill accuracy``: the quick study end to end, the state carrying it relies on, and the
-independent RK4 reference against the exact limits (notes §2–§3)."""
+"""``tmill accuracy``: the quick study end to end, its results.json round trip, the state
+carrying it relies on, and the independent RK4 reference against the exact limits."""
 
 from __future__ import annotations
 
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -44,6 +45,19 @@ def test_replot_without_results_is_a_one_line_error(run_cli, tmp_path):
                           "tmill accuracy --out")
     assert_one_line_error(run_cli("accuracy", "--out", tmp_path / "no" / "such"),
                           "does not exist")
+    (tmp_path / "results.json").write_text('{"meta": {}}')
+    assert_one_line_error(run_cli("accuracy", "--replot", "--out", tmp_path), "results.json",
+                          "not the results")
+
+
+def test_results_json_round_trips_through_the_typed_results():
+    """The committed full study: read into typed records and written back, byte for byte."""
+    from tmill.bench.accuracy.results import Results, clean
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "accuracy" / "results.json").read_text()
+    res = Results.from_json(json.loads(text))
+    assert res.drum.runs[0].ledger.revolutions
+    assert json.dumps(clean(res.to_json()), indent=1) == text
 
 
 def test_carry_state_rescales_the_nordsieck_values_across_schemes_and_dt():
@@ -94,7 +108,8 @@ def test_reference_integration_reproduces_the_exact_results():
                             steps_per_contact=1000)
     want = exact.sticking_tangential_restitution(3000.0, wall.contact_time())
     assert ref.restitution_t[0] == pytest.approx(want, rel=1e-9)
-    # Sliding throughout on a wall, clamped F_N: ε_t = 1 − 3μ(1 + e_n) g_n/g_t, Δω as in §3.
+    # Sliding throughout on a wall, clamped F_N: ε_t = 1 − 3μ(1 + e_n) g_n/g_t and
+    # |Δω| = 2μ(1 + e_n) g_n/R.
     ref = reference_impacts(np.array([True]), r08, 0.0, 1.0, 50.0, clamp=True,
                             steps_per_contact=1000)
     e_n = wall.restitution(True)
@@ -102,7 +117,7 @@ def test_reference_integration_reproduces_the_exact_results():
         exact.sliding_tangential_restitution(0.5, e_n, 1.0, 50.0), rel=1e-9)
     assert abs(ref.spin_change[0]) == pytest.approx(
         exact.sliding_spin_change_wall(0.5, e_n, 1.0, r08), rel=1e-9)
-    # The independent RK4 numbers quoted in notes §3 for two R = 0.08 discs, unclamped:
+    # An earlier independent RK4 integration for two R = 0.08 discs, unclamped:
     # g_t/g_n = 0.01 at g_n = 0.01 cm/s, and g_t/g_n = 50 at g_n = 0.3 and 0.01 cm/s.
     ref = reference_impacts(np.array([False] * 3), r08, r08, np.array([0.01, 0.3, 0.01]),
                             np.array([0.0001, 15.0, 0.5]), steps_per_contact=1000)

@@ -49,7 +49,12 @@ def main(args: argparse.Namespace) -> int:
                              "first") from None
         except ValueError as exc:
             raise TmillError(f"{src}: not valid JSON ({exc})") from None
-        path = accuracy.write_report(out, res)
+        try:
+            results = accuracy.Results.from_json(res)
+        except (KeyError, TypeError, AttributeError) as exc:
+            raise TmillError(f"{src}: not the results of 'tmill accuracy' ({exc!r} missing or "
+                             "unexpected)") from None
+        path = accuracy.write_report(out, results)
         print(f"wrote {path}")
         return 0
     command = ("tmill accuracy" + (" --quick" if args.quick else "")

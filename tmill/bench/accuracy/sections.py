@@ -1,0 +1,302 @@
+"""The report's sections on each case: head-on and oblique impacts, the incline and the gas,
+the drum. Each returns its markdown lines; tables read S = t_c/dt coarse to fine, as the plots
+read right to left. cgs units.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from tmill.bench.accuracy.plan import (
+    DEFAULT,
+    DEFAULT_DT,
+    DRUM_STATS,
+    GAMMA_N,
+    GAMMA_T,
+    LABELS,
+    MU,
+    SCHEMES,
+    STIFFNESS,
+)
+from tmill.bench.accuracy.results import DrumRun, Results
+from tmill.bench.accuracy.verdict import LEDGER_TOL, DrumComparison, TargetChoice
+from tmill.validation.cases import Impact
+
+
+def fmt(v: float | None, spec: str = ".1e") -> str:
+    """``v`` formatted with ``spec``; "–" for None or a non-finite value."""
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return "–"
+    return format(v, spec)
+
+
+@dataclass(frozen=True)
+class Context:
+    """What every section reads: the results, t_c (s), the dts coarse to fine (s), the drum
+    against its reference and the contact-level recommendation."""
+
+    res: Results
+    tc: float
+    dts: list[float]
+    comp: DrumComparison
+    rec: dict[str, TargetChoice]
+
+
+def headon_section(r: Context) -> list[str]:
+    res, tc, dts = r.res, r.tc, r.dts
+    L: list[str] = []
+    add = L.append
+    add("## Head-on collisions (notes §2)\n")
+    add("Impacts of two discs (R = 0.05/0.05, 0.05/0.11, 0.11/0.11 cm) and of one disc on a "
+        "flat wall (R = 0.05, 0.11 cm) at 10 cm/s, each with first touch at four phases within "
+        "a step (0.125 … 0.875), plus 1 and 100 cm/s for the smallest pair; e_n read 60+ steps "
+        "after release (Gear's higher orders relax, notes §5), t_c from a quadratic through "
+        "the samples around release, ξ_max from a parabola. Errors relative to the exact "
+        "formulas.\n")
+    for ck in res.impacts:
+        add(f"**{ck}** (worst |error| / mean error of e_n over all impacts):\n")
+        add("| scheme | " + " | ".join(f"S={tc / dt:.0f}" for dt in dts) + " |")
+        add("|---|" + "---|" * len(dts))
+        for s in SCHEMES:
+            cells = []
+            for dt in dts:
+                x = res.impact_at(ck, s.key, dt)
+                cells.append(f"{fmt(x.en_max)} / {fmt(x.en_mean, '+.1e')}" if x else "–")
+            add(f"| {s.label} e_n | " + " | ".join(cells) + " |")
+            cells = [fmt(x.tc_max if (x := res.impact_at(ck, s.key, dt)) else None)
+                     for dt in dts]
+            add(f"| {s.label} t_c | " + " | ".join(cells) + " |")
+        spread = max((x.speed_spread for v in res.impacts[ck].values() for x in v.values()),
+                     default=0.0)
+        add(f"\nThe law is linear, so the speed cannot matter: e_n at 1, 10 and 100 cm/s agree to "
+            f"{spread:.1e} (round-off) at every dt.\n")
+    add("The normal force jumps at first touch (F = m_eff γ_N v₀) and, unclamped, at release "
+        "(F = −m_eff γ_N v), somewhere inside a step. Sampled at whole steps, each jump would "
+        "cost an impulse error of up to ~γ_N·dt·(phase), first order in dt (the dotted line "
+        "γ_N dt in the plot). The crossing correction (docs/model.md) adds the missed part of "
+        "the impulse at the first step after the crossing, so Gear's e_n error falls at second "
+        "order and more; with the clamped force at the coarsest dt the one-step expansion of "
+        "the force's kink is no longer accurate. Verlet's e_n and t_c stay first order: it "
+        "evaluates the dashpot at the half-step velocity. t_c (a smooth functional) converges "
+        "at Gear's high order.\n")
+    return L
+
+
+def _exact_limit(it: Impact, clamped: bool) -> tuple[float, str]:
+    """The exact ε_t of a small-speed impact (sticking below g_t/g_n = 1, else sliding) and
+    the formula's name."""
+    from tmill.validation import exact
+
+    m = 2.5 * math.pi * it.r_a ** 2
+    meff = m if it.kind == "wall" else 0.5 * m
+    h = exact.HeadOn(STIFFNESS, GAMMA_N, meff, it.g_n)
+    if it.g_t / it.g_n < 1:
+        return (exact.sticking_tangential_restitution(GAMMA_T, h.contact_time(clamped)),
+                "exp(−3γ_T t_c)")
+    return (exact.sliding_tangential_restitution(MU, h.restitution(clamped), it.g_n, it.g_t),
+            "1 − 3μ(1+e_n)g_n/g_t")
+
+
+def _limits(r: Context) -> list[str]:
+    """The small-speed impacts against their exact limits, reference and engine."""
+    res, plan = r.res, r.res.plan
+    L: list[str] = []
+    add = L.append
+    add("Exact limits at small impact speed (g_n = 0.01 cm/s), reference and engine at "
+        f"the default scheme and dt = {DEFAULT_DT:g} s:\n")
+    add("| geometry | g_t/g_n | clamp | exact limit | RK4 reference | engine |")
+    add("|---|---|---|---|---|---|")
+    n_obl = len(plan.oblique)
+    for ck, ref in res.reference.items():
+        x = res.impact_at(ck, DEFAULT.key, DEFAULT_DT)
+        eng = x.et if x else None
+        for q, it in enumerate(plan.limits):
+            limv, lname = _exact_limit(it, ck == "clamped")
+            e_v = eng[n_obl + q] if eng else None
+            add(f"| {it.kind} | {it.g_t / it.g_n:g} | {ck} | {limv:.5f} ({lname}) | "
+                f"{ref.restitution_t[n_obl + q]:.5f} | {fmt(e_v, '.5f')} |")
+    add("\nThe sliding limit is derived for a clamped F_N (with the unclamped force the "
+        "friction cap μ|F_N| also acts during the attractive end of the contact, so the "
+        "impulse is larger); the sticking limit holds for g_t/g_n → 0 (near F_N = 0 the "
+        "cap vanishes and every contact slides for a sliver of time, worth ~4·10⁻⁴ at "
+        "g_t/g_n = 0.01). For two discs the normal turns during contact; at g_n = 1 cm/s "
+        "and g_t/g_n = 50 this already moves ε_t by ~10⁻², which is why the limits are "
+        "checked at 0.01 cm/s (notes §3).\n")
+    return L
+
+
+def oblique_section(r: Context) -> list[str]:
+    res, plan = r.res, r.res.plan
+    L: list[str] = []
+    add = L.append
+    add("## Oblique collisions (notes §3)\n")
+    add("ε_t = g_t'/g_t over g_t/g_n = 0.01 … 50 at g_n = 1 cm/s (R = 0.08 cm; two discs and "
+        "disc on wall; two touch phases), against an independent RK4 integration of the same "
+        "law from exact first touch to bisected release "
+        f"({plan.ref_steps} steps per contact, sub-stepped where the friction law "
+        "switches; its uncertainty, the change when the step is doubled, is "
+        + ", ".join(f"{k} {fmt(v.uncertainty)}" for k, v in res.reference.items())
+        + ").\n")
+    if plan.limits:
+        L += _limits(r)
+    add("The ε_t error stays first order: the crossing correction is applied to the normal "
+        "force only (correcting the capped friction the same way doubled its worst error, "
+        "docs/model.md), so friction acts for a whole number of steps, and in the sticking "
+        "regime each step more or less changes "
+        "ε_t by a factor exp(±3γ_T dt) (±4.5 % at 5 µs); which way it rounds depends on the "
+        "touch phase and on t_c/dt, so the error is not monotone in dt and averages out "
+        "over many contacts.\n")
+    return L
+
+
+def side_section(r: Context) -> list[str]:
+    res, plan, tc, dts = r.res, r.res.plan, r.tc, r.dts
+    L: list[str] = []
+    add = L.append
+    add("## Disc on an incline (notes §4) and energy drift of a conservative gas\n")
+    add("Incline: two discs (R = 0.1 cm, μ = 0.1) on walls at 10° (rolls: tan θ < 3μ) and "
+        "30° (slides), released from rest at their equilibrium overlap; accelerations, creep "
+        "speed and spin acceleration over 0.75 × "
+        f"{plan.incline_duration:g} s, relative to the exact values. Gas: "
+        f"{plan.gas_n} discs (R = 0.05…0.11 cm) at ~10 cm/s in a 2 cm box, μ = 0, no "
+        f"damping, {plan.gas_steps} steps; drift = least-squares slope of ΔE/E₀ per "
+        "10⁵ steps (signed: + means energy is created).\n")
+    add("| scheme | quantity | " + " | ".join(f"S={tc / dt:.0f}" for dt in dts) + " |")
+    add("|---|---|" + "---|" * len(dts))
+    for s in SCHEMES:
+        if s.key not in res.incline:
+            continue
+        add(f"| {s.label} | incline max | " + " | ".join(
+            fmt(x.max if (x := res.incline_at(s.key, dt)) else None) for dt in dts) + " |")
+        add(f"| {s.label} | drift /10⁵ steps | " + " | ".join(
+            fmt(x.drift_per_1e5 if (x := res.drift_at(s.key, dt)) else None, "+.1e")
+            for dt in dts) + " |")
+    add("\nGear with c₀ = 3/20 is not energy-conserving on undamped contacts: its "
+        "amplification factor for an undamped oscillator exceeds 1 for every ω₀Δt > 0.044 "
+        "(by 2.6·10⁻⁶ per step at ω₀Δt = 0.28), so energy grows slowly; c₀ = 3/16 is stable "
+        "up to ω₀Δt = 0.31 and loses energy instead. With the paper's dashpot (damping ratio "
+        "β/ω₀ ≥ 0.014) both are stable up to ω₀Δt ≈ 0.7, far beyond the scene's bound of "
+        "0.30. Verlet is symplectic: no drift, a bounded oscillation instead. In the gas "
+        "the force's slope jumps at touch (F = Yξ); without the crossing correction each "
+        "undamped collision added a first-order energy error of either sign and the energy "
+        "random-walked. With it (its Ḟ₀ term) the drift converges quickly as dt falls, and "
+        "what is left at the coarsest steps is a systematic loss of every scheme. The "
+        "incline errors are round-off: a disc under constant forces is integrated exactly "
+        "by all three schemes.\n")
+    return L
+
+
+def _drum_stats(r: Context) -> list[str]:
+    """The drum's set-up and its paper statistics against the reference."""
+    plan, comp, tc = r.res.plan, r.comp, r.tc
+    L: list[str] = []
+    add = L.append
+    add("## The drum: the paper's statistics and the energy ledger\n")
+    add(f"The paper's drum (800 grains, D = 8 cm, Ω = 10 rad/s, disc masses) settled and spun "
+        f"up once ({plan.prep_settle:g} s + {plan.prep_spin:g} s at the default "
+        f"scheme), then carried to every scheme and dt (`carry_state`: the Nordsieck "
+        f"values rescaled by (dt'/dt)^k) and run for {plan.drum_frames} frames × "
+        f"{plan.frame_time:g} s = {plan.drum_frames * plan.frame_time:.2f} s ("
+        f"{plan.drum_frames * plan.frame_time * 10.0 / (2 * math.pi):.3g} revolutions"
+        f"), analysed with `tmill.analysis.RunStatistics` exactly as `tmill "
+        f"analyze` does. The granular flow is chaotic: runs at different dt decorrelate "
+        f"within milliseconds, so they can only agree statistically. The run-to-run spread σ "
+        f"comes from {comp.n_seeds} realisations at the default scheme and dt that differ "
+        f"only by a velocity perturbation of 10⁻⁴ cm/s (seeds); the reference is the mean of "
+        f"{comp.n_ref} run(s) at dt = {plan.ref_dt:g} s (S = "
+        f"{tc / plan.ref_dt:.0f}).\n")
+    add("| statistic | reference | σ (one run) | " + " | ".join(
+        f"{LABELS[x.scheme]} {x.dt:.2g}" for x in comp.runs) + " |")
+    add("|---|---|---|" + "---|" * len(comp.runs))
+    for key, lab, unit in DRUM_STATS:
+        st = comp.stats[key]
+        spec = ".4g"
+        add(f"| {lab} {('(' + unit + ')') if unit else ''} | {fmt(st.ref_mean, spec)} | "
+            f"{fmt(st.sigma, '.2g')} | " + " | ".join(
+                f"{fmt(x.value[key], spec)} ({fmt(x.z[key], '+.1f')}σ)"
+                for x in comp.runs) + " |")
+    add("")
+    return L
+
+
+def _drum_ledgers(r: Context) -> list[str]:
+    """The first revolution's energy ledger of every drum run."""
+    L: list[str] = []
+    add = L.append
+    add("Energy ledger per revolution (erg): W (drum work) = ΔE_kin + ΔE_pot + ΔE_el + "
+        "D_normal + D_tangential + residual, for the first revolution of each run; the "
+        "residual is divided by the energy turned over, max(W, D) (W ≈ D in steady "
+        "rotation), for the worst revolution of the run and for the worst single frame "
+        "interval (against the mean per interval).\n")
+    add("| run | W | ΔE_kin | ΔE_pot | ΔE_el | D_n | D_t | residual / W | worst frame "
+        "residual / mean frame W |")
+    add("|---|---|---|---|---|---|---|---|---|")
+    for x in r.res.drum.runs:
+        g = x.ledger
+        add(f"| {LABELS[x.scheme]} dt={x.dt:.2g} seed {x.seed} | {g.wall_work:.4g}"
+            f" | {g.delta_kinetic:+.3g} | {g.delta_potential:+.3g} | "
+            f"{g.delta_elastic:+.3g} | {g.dissipated_normal:.4g} | "
+            f"{g.dissipated_tangential:.4g} | {fmt(g.relative_residual, '+.1e')} | "
+            f"{fmt(g.max_frame_residual_rel)} |")
+    add("")
+    return L
+
+
+def _residuals(scheme: str, runs: list[DrumRun]) -> str:
+    """"residual at dt, …" of ``scheme``'s seed-0 runs, largest dt first ("" if none)."""
+    pairs = sorted(((x.dt, x.ledger.relative_residual) for x in runs
+                    if x.scheme == scheme and x.seed == 0), reverse=True)
+    return ", ".join(f"{fmt(v, '+.1e')} at {d:.3g} s" for d, v in pairs)
+
+
+def _ledger_notes(r: Context) -> list[str]:
+    """Why the ledgers close as they do: Gear's friction limit, its second-order residual below
+    it, Verlet's first-order residual."""
+    runs = list(r.res.drum.runs)
+    bad = [x for x in runs if x.ledger.relative_residual is not None
+           and abs(x.ledger.relative_residual) > LEDGER_TOL]
+    gear_bad = sorted({f"{LABELS[x.scheme]} at {x.dt:.3g} s" for x in bad
+                       if x.scheme != "verlet"})
+    verlet = _residuals("verlet", runs)
+    gear_ok = _residuals(DEFAULT.key, [x for x in runs if x not in bad])
+    L: list[str] = []
+    add = L.append
+    if gear_bad:
+        add("**Gear's ledger fails at large dt** (" + ", ".join(gear_bad) + "): the booked "
+            "tangential dissipation is several times too large. The cause is a stability "
+            "limit that the scene's bound (normal stiffness only) does not see: sticking "
+            "friction is a force proportional to velocity, with rate λ = 3γ_T per contact (a "
+            "multiple of it for a grain held by several sticking contacts), and Gear's "
+            "predictor–corrector is stable for such a force only while λΔt < 0.164 (both "
+            "c₀; Verlet, which evaluates it at the half-step velocity, up to λΔt = 2). "
+            "Beyond it the friction chatters between ±μF_N: nothing blows up and no guard "
+            "fires, but creep speeds and the dissipation are wrong (shown on one disc in "
+            "tests/test_hard_cases.py::test_stiff_friction_limits_gear_but_not_verlet), and "
+            "at 10 µs the flow itself changes (the centre-of-mass angle moves by 6–7 σ). "
+            "With γ_T = 3000 /s one contact reaches the limit at dt = 18 µs, a grain with "
+            "three sticking contacts at ~6 µs; 7 µs is the onset, 5 µs is clear of it.\n")
+    if gear_ok:
+        add("**Gear's ledger residual below the friction limit is second order in dt** ("
+            + gear_ok + "), and it "
+            "comes from the crossing correction: the correction books its dashpot power "
+            "to first order (the impulse-weighted P₀ term), but the work of its elastic "
+            "term (Ḟ₀ = −Y v_n over the fraction of the step) is not in any ledger term — "
+            "an energy ~Y v_n² dt² per contact start and end, of opposite signs that cancel "
+            "only up to the restitution. Without the correction "
+            "(`integrator.crossing_correction = false`) the same drum closes to ~5·10⁻⁷ "
+            "per revolution, but then the discrete dissipation it books is itself off: e_n "
+            "errors are 100× larger.\n")
+    if verlet:
+        add("**Verlet's ledger residual is first order in dt** ("
+            + verlet + "): it "
+            "evaluates the dashpot and the friction at the half-step velocity, so what it "
+            "books as dissipated differs from the energy it removes by O(dt), the same "
+            "first-order error as in its contact time. No instability: its statistics stay "
+            "within noise.\n")
+    return L
+
+
+def drum_section(r: Context) -> list[str]:
+    """The drum: its paper statistics against the reference, the ledgers and what they say."""
+    return _drum_stats(r) + _drum_ledgers(r) + _ledger_notes(r)
