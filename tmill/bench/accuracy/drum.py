@@ -80,7 +80,7 @@ def prepare_drum(plan: Plan, log: Log) -> Prepared:
     t0 = time.perf_counter()
     sim = Simulation(sc)
     sim.steps_per_call = 5000
-    sim.run(steps=sc.settle_steps + sc.spinup_steps)
+    sim.run(steps=sc.schedule.settle_steps + sc.schedule.spinup_steps)
     q = sim.checkpoint()["q"]
     sim.close()
     np.savez(cache, q=q, dt=DEFAULT_DT)
@@ -179,13 +179,12 @@ def time_drum_all(plan: Plan, prep: Prepared, log: Log) -> dict[str, dict[str, T
 # -- one measured run ------------------------------------------------------------------------
 
 
-def _writer(path: Path, sc: Scene, dt: float) -> Any:
+def _writer(path: Path, sc: Scene) -> Any:
     """A scratch run file for the frames that :class:`RunStatistics` analyses."""
     from tmill import __version__
     from tmill.io.runfile import RunMeta, RunWriter
-    from tmill.runner import stored_scene
 
-    return RunWriter(path, RunMeta(scene=stored_scene(sc), scene_name=sc.name, dt=dt),
+    return RunWriter(path, RunMeta(scene=sc.config()),
                      {"radius": sc.radius, "mass": sc.mass, "inertia": sc.inertia},
                      quantities=("position", "velocity", "omega", "pressure"), contacts=True,
                      overwrite=True, versions={"tmill": __version__})
@@ -275,7 +274,7 @@ def drum_run(plan: Plan, scheme: Scheme, dt: float, prep: Prepared, seed: int,
     carry_state(sim, prep.q, prep.dt, perturb_seed=seed)
     sim.operations = guard_operations(sim)
     path = workdir / f"drum-{scheme.key}-{dt_key(dt)}-{seed}.h5"
-    writer = _writer(path, sc, dt)
+    writer = _writer(path, sc)
     led, segs, wall = _record(sim, writer, plan.drum_frames, frame_steps)
     writer.close("complete")
     if own:

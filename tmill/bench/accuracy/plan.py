@@ -105,10 +105,12 @@ class Plan:
 
 def smallest_pair_contact_time() -> float:
     """t_c (s) of two R = 0.05 cm discs (ρ = 2.5) under the paper's law: the study's unit."""
-    from tmill.scene import contact_time
+    from tmill.scene import ContactSection, contact_time
 
+    law = ContactSection(stiffness=STIFFNESS, gamma_n=GAMMA_N, gamma_t=GAMMA_T, mu=MU,
+                         clamp_normal=False)
     m = 2.5 * math.pi * 0.05**2
-    return contact_time({"stiffness": STIFFNESS, "gamma_n": GAMMA_N}, 0.5 * m)
+    return contact_time(law, 0.5 * m)
 
 
 def full_plan() -> Plan:
