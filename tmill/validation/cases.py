@@ -6,12 +6,12 @@ with :mod:`tmill.validation.exact`. cgs units.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from tmill.scene import SECTIONS, load_scene, masses
+from tmill.scene import SECTIONS, Scene, load_scene, masses
 from tmill.schema import validate_section
 from tmill.validation.exact import HeadOn
 
@@ -20,7 +20,9 @@ _NO_RUN = {"settle_time": 0.0, "spinup_time": 0.0, "measure_time": 0.0}
 
 def _scene(grains: dict[str, Any], dt: float, scheme: str, c0: float, contact: dict[str, Any],
            walls: list[dict] | None = None, g: float = 0.0, engine: dict | None = None,
-           integrator: dict | None = None):
+           integrator: dict | None = None) -> Scene:
+    """A scene of explicit grains without a drum or a schedule (every phase 0 s), a frame each
+    step; ``g`` cm/s²."""
     data: dict[str, Any] = {
         "name": "validation",
         "grains": grains,
@@ -164,7 +166,8 @@ class InclineResult:
     slip_speed: float  # |g_t| at the end, cm/s
 
 
-def _velocities_after_transient(sim, duration: float, dt: float):
+def _velocities_after_transient(sim: Any, duration: float,
+                                dt: float) -> tuple[np.ndarray, np.ndarray, float]:
     """Run ``duration`` s; return the velocities (N, 3) at 1/4 and at the end of it, and the
     time between them (s). The first quarter is well past the ~1/(3γ_T) start-up transient."""
     n1 = int(0.25 * duration / dt)
@@ -259,79 +262,95 @@ def _quadratic_root(s0: float, s1: float, s2: float) -> float:
     return min(inside, key=lambda r: abs(r - lin)) if inside else lin
 
 
-def impacts(items: list[Impact], dt: float, scheme: str = "gear5", c0: float = 0.15,
-            clamp: bool = False, contact: dict[str, Any] | None = None, density: float = 2.5,
-            after_steps: int = 60) -> list[ImpactResult]:
-    """Run all ``items`` at once in one scene (no gravity) and measure each impact.
+@dataclass
+class _Layout:
+    """The discs of a multi-impact scene at t = 0: positions (cm), velocities (cm/s), radii
+    (cm); per impact the index of disc a and of disc b (−1: the wall), m_eff (g), the head-on
+    contact time (s) and the time of touch (s)."""
 
-    Every disc is placed so that, moving freely, it touches its partner (or the wall) exactly at
-    t = (3 + phase) dt with the contact normal along x (pairs) or y (wall) and the prescribed
-    relative velocity, so the impact geometry does not depend on dt. Pairs sit 2 cm apart and
-    wall discs 3 cm apart, far beyond any reach. The run ends ``after_steps`` steps (at least one
-    longest contact time) after the last contact ended, when Gear's higher orders have relaxed
-    (notes §5). The contact time is read from a quadratic through the samples around the sign
-    change of the overlap (of F_N when clamped), the maximal overlap from a parabola.
-    """
-    from tmill.engine.simulation import Simulation
+    pos: list[list[float]] = field(default_factory=list)
+    vel: list[list[float]] = field(default_factory=list)
+    rad: list[float] = field(default_factory=list)
+    idx_a: list[int] = field(default_factory=list)
+    idx_b: list[int] = field(default_factory=list)
+    meffs: list[float] = field(default_factory=list)
+    tcs: list[float] = field(default_factory=list)
+    t_touch: list[float] = field(default_factory=list)
 
-    contact = {"clamp_normal": clamp, **(contact or {})}
-    c = validate_section(SECTIONS["contact"], contact, "contact")
-    stiffness, gamma_n = c["stiffness"], c["gamma_n"]
+    def add_wall(self, it: Impact, tt: float, x0: float, density: float) -> float:
+        """Disc a touching the wall y = 0 at x = ``x0`` at time ``tt``; returns m_eff."""
+        m = masses(np.array([it.r_a]), density, "disc")[0][0]
+        # At touch: centre (x0, R), velocity (−g_t, −g_n): the engine's g_t = −v_x − Rω = g_t.
+        v = np.array([-it.g_t, -it.g_n])
+        p = np.array([x0, it.r_a]) - v * tt
+        self.idx_a.append(len(self.rad))
+        self.idx_b.append(-1)
+        self.pos.append(p.tolist())
+        self.vel.append(v.tolist())
+        self.rad.append(it.r_a)
+        return float(m)
+
+    def add_pair(self, it: Impact, tt: float, y0: float, density: float) -> float:
+        """Discs a and b touching at (0, ``y0``) at time ``tt``, a on the left; returns m_eff."""
+        ma, mb = masses(np.array([it.r_a, it.r_b]), density, "disc")[0]
+        # Relative velocity of a to b at touch: +g_n along x (approach), −g_t along y so that
+        # (v_a − v_b)·t = g_t with t = (0, −1) for the normal n = −x̂.
+        w = np.array([it.g_n, -it.g_t])
+        va, vb = w * mb / (ma + mb), -w * ma / (ma + mb)
+        pa = np.array([-it.r_a, y0]) - va * tt
+        pb = np.array([it.r_b, y0]) - vb * tt
+        self.idx_a.append(len(self.rad))
+        self.idx_b.append(len(self.rad) + 1)
+        self.pos += [pa.tolist(), pb.tolist()]
+        self.vel += [va.tolist(), vb.tolist()]
+        self.rad += [it.r_a, it.r_b]
+        return float(ma * mb / (ma + mb))
+
+
+def _layout(items: list[Impact], dt: float, density: float, stiffness: float,
+            gamma_n: float) -> _Layout:
+    """Every impact touching at t = (3 + phase) dt: pairs 2 cm apart (above the wall discs if
+    any), wall discs 3 cm apart along the wall."""
+    lay = _Layout()
     walls_needed = any(it.kind == "wall" for it in items)
-    pos: list[list[float]] = []
-    vel: list[list[float]] = []
-    rad: list[float] = []
-    idx_a, idx_b, meffs, tcs, t_touch = [], [], [], [], []
     n_wall = 0
     n_pair = 0
     for it in items:
         tt = (3.0 + it.phase) * dt
         if it.kind == "wall":
-            m = masses(np.array([it.r_a]), density, "disc")[0][0]
-            x0 = 3.0 * n_wall
+            meff = lay.add_wall(it, tt, 3.0 * n_wall, density)
             n_wall += 1
-            # At touch: centre (x0, R), velocity (−g_t, −g_n): the engine's g_t = −v_x − Rω = g_t.
-            v = np.array([-it.g_t, -it.g_n])
-            p = np.array([x0, it.r_a]) - v * tt
-            idx_a.append(len(rad))
-            idx_b.append(-1)
-            pos.append(p.tolist())
-            vel.append(v.tolist())
-            rad.append(it.r_a)
-            meff = float(m)
         elif it.kind == "pair":
-            ma, mb = masses(np.array([it.r_a, it.r_b]), density, "disc")[0]
-            y0 = (5.0 if walls_needed else 0.0) + 2.0 * n_pair
+            meff = lay.add_pair(it, tt, (5.0 if walls_needed else 0.0) + 2.0 * n_pair, density)
             n_pair += 1
-            # Relative velocity of a to b at touch: +g_n along x (approach), −g_t along y so that
-            # (v_a − v_b)·t = g_t with t = (0, −1) for the normal n = −x̂.
-            w = np.array([it.g_n, -it.g_t])
-            va, vb = w * mb / (ma + mb), -w * ma / (ma + mb)
-            pa = np.array([-it.r_a, y0]) - va * tt
-            pb = np.array([it.r_b, y0]) - vb * tt
-            idx_a.append(len(rad))
-            idx_b.append(len(rad) + 1)
-            pos += [pa.tolist(), pb.tolist()]
-            vel += [va.tolist(), vb.tolist()]
-            rad += [it.r_a, it.r_b]
-            meff = float(ma * mb / (ma + mb))
         else:
             raise ValueError(f"unknown impact kind {it.kind!r}")
-        meffs.append(meff)
-        tcs.append(HeadOn(stiffness, gamma_n, meff, it.g_n).contact_time())
-        t_touch.append(tt)
-    walls = [{"point": [0.0, 0.0], "normal": [0.0, 1.0]}] if walls_needed else None
-    sc = _scene({"positions": pos, "radii": rad, "velocities": vel, "density": density},
-                dt, scheme, c0, contact, walls)
-    sim = Simulation(sc)
-    ia = np.array(idx_a)
-    ib = np.array(idx_b)
+        lay.meffs.append(meff)
+        lay.tcs.append(HeadOn(stiffness, gamma_n, meff, it.g_n).contact_time())
+        lay.t_touch.append(tt)
+    return lay
+
+
+@dataclass(frozen=True)
+class _Histories:
+    """Per step (S,) and impact (K,): the contact signal (overlap, or F_N in dyn when clamped),
+    the overlap ξ (cm) and the vector d = r_a − r_b (or r_a − wall foot) in cm, (S, K, 2)."""
+
+    signal: np.ndarray
+    overlap: np.ndarray
+    d: np.ndarray
+
+
+def _record(sim: Any, items: list[Impact], lay: _Layout, n_total: int, clamp: bool,
+            stiffness: float, gamma_n: float) -> _Histories:
+    """Step ``sim`` ``n_total`` times, sampling every impact after each step."""
+    ia = np.array(lay.idx_a)
+    ib = np.array(lay.idx_b)
     pair = ib >= 0
     ibp = np.where(pair, ib, 0)
-    meff_a = np.array(meffs)
+    meff_a = np.array(lay.meffs)
     ra = np.array([it.r_a for it in items])
     rb = np.array([it.r_b if it.kind == "pair" else 0.0 for it in items])
-    n_total = int((max(t_touch) + 1.2 * max(tcs)) / dt) + max(after_steps, int(max(tcs) / dt)) + 2
     sig_hist = np.empty((n_total, len(items)))
     xi_hist = np.empty((n_total, len(items)))
     d_hist = np.empty((n_total, len(items), 2))
@@ -347,39 +366,80 @@ def impacts(items: list[Impact], dt: float, scheme: str = "gear5", c0: float = 0
         xi_hist[k] = xi
         d_hist[k] = d
         sig_hist[k] = stiffness * xi - meff_a * gamma_n * vn if clamp else xi
-    x, v = sim.kinematics()
+    return _Histories(sig_hist, xi_hist, d_hist)
+
+
+def _release(ov: np.ndarray, sig: np.ndarray, d: np.ndarray, t: np.ndarray,
+             dt: float) -> tuple[float, float, np.ndarray]:
+    """From one impact's histories (S,), (S,), (S, 2) at times ``t`` (S,): the maximal overlap
+    (cm), the time of release (s, NaN if the contact never ended) and d at release (cm)."""
+    n_total = len(ov)
+    km = int(np.argmax(ov))
+    xmax = _parabola_max(ov[km - 1], ov[km], ov[km + 1]) if 0 < km < n_total - 1 else ov[km]
+    ends = np.flatnonzero((sig[km:-2] > 0) & (sig[km + 1:-1] <= 0))
+    if not ends.size:
+        return xmax, float("nan"), d[-1]
+    e = km + int(ends[0])
+    frac = _quadratic_root(sig[e], sig[e + 1], sig[e + 2])
+    # The normal at release: a pair with tangential speed keeps turning in free flight, and
+    # projecting the final velocities on a later normal would mix g_n into g_t.
+    return xmax, t[e] + dt * frac, d[e] + frac * (d[e + 1] - d[e])
+
+
+def _restitution(it: Impact, a: int, b: int, v: np.ndarray,
+                 d_end: np.ndarray) -> tuple[float, float]:
+    """(e_n, ε_t) of impact ``it`` of disc a (and b ≥ 0, else the wall) from the final
+    velocities ``v`` (N, 3) and d at release (cm)."""
+    if b >= 0:
+        nrm = d_end / np.hypot(*d_end)
+        tang = np.array([-nrm[1], nrm[0]])
+        dv = v[a, :2] - v[b, :2]
+        gt_after = float(dv @ tang - (it.r_a * v[a, 2] + it.r_b * v[b, 2]))
+        en = float(dv @ nrm) / it.g_n
+    else:
+        gt_after = float(-v[a, 0] - it.r_a * v[a, 2])
+        en = float(v[a, 1]) / it.g_n
+    return en, gt_after / it.g_t if it.g_t != 0.0 else float("nan")
+
+
+def impacts(items: list[Impact], dt: float, scheme: str = "gear5", c0: float = 0.15,
+            clamp: bool = False, contact: dict[str, Any] | None = None, density: float = 2.5,
+            after_steps: int = 60) -> list[ImpactResult]:
+    """Run all ``items`` at once in one scene (no gravity) and measure each impact; ``dt`` s.
+
+    Every disc is placed so that, moving freely, it touches its partner (or the wall) exactly at
+    t = (3 + phase) dt with the contact normal along x (pairs) or y (wall) and the prescribed
+    relative velocity, so the impact geometry does not depend on dt. Pairs sit 2 cm apart and
+    wall discs 3 cm apart, far beyond any reach. The run ends ``after_steps`` steps (at least one
+    longest contact time) after the last contact ended, when Gear's higher orders have relaxed
+    (docs/model.md). The contact time is read from a quadratic through the samples around the
+    sign change of the overlap (of F_N when clamped), the maximal overlap from a parabola.
+    """
+    from tmill.engine.simulation import Simulation
+
+    contact = {"clamp_normal": clamp, **(contact or {})}
+    c = validate_section(SECTIONS["contact"], contact, "contact")
+    stiffness, gamma_n = c["stiffness"], c["gamma_n"]
+    lay = _layout(items, dt, density, stiffness, gamma_n)
+    walls = [{"point": [0.0, 0.0], "normal": [0.0, 1.0]}] if any(
+        it.kind == "wall" for it in items) else None
+    sc = _scene({"positions": lay.pos, "radii": lay.rad, "velocities": lay.vel,
+                 "density": density}, dt, scheme, c0, contact, walls)
+    sim = Simulation(sc)
+    tcs = lay.tcs
+    n_total = int((max(lay.t_touch) + 1.2 * max(tcs)) / dt) + max(after_steps,
+                                                                  int(max(tcs) / dt)) + 2
+    hist = _record(sim, items, lay, n_total, clamp, stiffness, gamma_n)
+    _x, v = sim.kinematics()
     sim.close()
     t = dt * (1 + np.arange(n_total))
     out = []
     for q, it in enumerate(items):
-        ov, sig = xi_hist[:, q], sig_hist[:, q]
-        km = int(np.argmax(ov))
-        xmax = _parabola_max(ov[km - 1], ov[km], ov[km + 1]) if 0 < km < n_total - 1 else ov[km]
-        ends = np.flatnonzero((sig[km:-2] > 0) & (sig[km + 1:-1] <= 0))
-        if ends.size:
-            e = km + int(ends[0])
-            frac = _quadratic_root(sig[e], sig[e + 1], sig[e + 2])
-            t_end = t[e] + dt * frac
-            # The normal at release: a pair with tangential speed keeps turning in free flight,
-            # and projecting the final velocities on a later normal would mix g_n into g_t.
-            d_end = d_hist[e, q] + frac * (d_hist[e + 1, q] - d_hist[e, q])
-        else:
-            t_end = float("nan")
-            d_end = d_hist[-1, q]
-        a = ia[q]
-        if pair[q]:
-            b = ib[q]
-            nrm = d_end / np.hypot(*d_end)
-            tang = np.array([-nrm[1], nrm[0]])
-            dv = v[a, :2] - v[b, :2]
-            gt_after = float(dv @ tang - (it.r_a * v[a, 2] + it.r_b * v[b, 2]))
-            en = float(dv @ nrm) / it.g_n
-        else:
-            gt_after = float(-v[a, 0] - it.r_a * v[a, 2])
-            en = float(v[a, 1]) / it.g_n
-        et = gt_after / it.g_t if it.g_t != 0.0 else float("nan")
-        out.append(ImpactResult(it, float(meff_a[q]), en, et, t_end - t_touch[q], float(xmax),
-                                float(v[a, 2])))
+        xmax, t_end, d_end = _release(hist.overlap[:, q], hist.signal[:, q], hist.d[:, q], t, dt)
+        a = lay.idx_a[q]
+        en, et = _restitution(it, a, lay.idx_b[q], v, d_end)
+        out.append(ImpactResult(it, float(lay.meffs[q]), en, et, t_end - lay.t_touch[q],
+                                float(xmax), float(v[a, 2])))
     return out
 
 
@@ -394,7 +454,7 @@ class InclinePairResult:
 def inclines(theta_roll: float = 10.0, theta_slide: float = 30.0, mu: float = 0.1,
              radius: float = 0.1, g: float = 981.0, duration: float = 0.02, dt: float = 2e-6,
              scheme: str = "gear5", c0: float = 0.15) -> InclinePairResult:
-    """Both incline regimes (notes §4) in one scene: tan θ_roll < 3μ < tan θ_slide.
+    """Both incline regimes in one scene: tan θ_roll < 3μ < tan θ_slide (θ in degrees).
 
     Two walls, each with its disc released from rest at the equilibrium overlap; the second wall
     and disc are placed ~5 cm away along the direction that keeps each disc on the inner side of
@@ -447,7 +507,8 @@ class DriftResult:
 
 
 def conservative_gas(dt: float, scheme: str = "gear5", c0: float = 0.15, n: int = 40,
-                     steps: int = 100_000, samples: int = 50, radius: tuple = (0.05, 0.11),
+                     steps: int = 100_000, samples: int = 50,
+                     radius: tuple[float, float] = (0.05, 0.11),
                      speed: float = 10.0, seed: int = 5) -> DriftResult:
     """``n`` discs in a 2 cm box, μ = 0, no damping (energy is conserved exactly by the law):
     total energy (kinetic + elastic) sampled ``samples`` times over ``steps`` steps."""
