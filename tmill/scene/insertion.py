@@ -10,7 +10,7 @@ import math
 import numpy as np
 
 from tmill.errors import SceneError
-from tmill.scene.model import MillSection, SceneConfig
+from tmill.scene.model import GrainsSection, MillSection, SceneConfig
 from tmill.scene.timescales import check_dt
 
 
@@ -35,78 +35,79 @@ def make_grains(config: SceneConfig, where: str | None) -> dict[str, np.ndarray]
         raise SceneError(
             "grains", "no grains: give count and radius, or positions and radii", where
         )
-    mill = config.mill
     if explicit:
-        if g.positions is None or g.radii is None:
-            missing = "positions" if g.positions is None else "radii"
-            raise SceneError(f"grains.{missing}", "missing; explicit grains need both", where)
-        pos = np.array(g.positions, dtype=np.float64).reshape(-1, 2)
-        rad = np.array(g.radii, dtype=np.float64)
-        n = len(rad)
-        if len(pos) != n:
-            raise SceneError("grains.positions", f"has {len(pos)} entries but radii has {n}", where)
-        if n == 0:
-            raise SceneError("grains.positions", "no grains given", where)
-        vel = np.zeros((n, 2))
-        if g.velocities is not None:
-            vel = np.array(g.velocities, dtype=np.float64).reshape(-1, 2)
-            if len(vel) != n:
-                raise SceneError("grains.velocities", f"needs {n} entries, has {len(vel)}", where)
-        spin = np.zeros(n)
-        if g.spins is not None:
-            spin = np.array(g.spins, dtype=np.float64)
-            if len(spin) != n:
-                raise SceneError("grains.spins", f"needs {n} entries, has {len(spin)}", where)
-        if mill is not None:
-            reach = np.hypot(pos[:, 0], pos[:, 1]) + rad
-            bad = np.flatnonzero(reach > mill.radius)
-            if bad.size:
-                k = int(bad[0])
-                raise SceneError(
-                    f"grains.positions[{k}]",
-                    f"grain reaches {reach[k]:.4g} cm from the axis, outside the drum "
-                    f"(radius {mill.radius:g} cm); move it inside",
-                    where,
-                )
-        if not g.allow_overlap:
-            pair = first_overlap(pos, rad)
-            if pair is not None:
-                a, b = pair
-                raise SceneError(
-                    f"grains.positions[{b}]",
-                    f"grain {b} overlaps grain {a}; move it or set grains.allow_overlap = true",
-                    where,
-                )
+        pos, vel, spin, rad = _explicit(g, config.mill, where)
     else:
-        if g.count is None or g.radius is None:
-            missing = "count" if g.count is None else "radius"
-            raise SceneError(
-                f"grains.{missing}", "missing; random insertion needs count and radius", where
-            )
-        for k in ("velocities", "spins"):
-            if getattr(g, k) is not None:
-                raise SceneError(
-                    f"grains.{k}", "only for explicit grains (positions + radii)", where
-                )
-        rng = np.random.default_rng(g.seed)
-        rmin, rmax = g.radius
-        rad = rng.uniform(rmin, rmax, size=g.count) if rmax > rmin else np.full(g.count, rmin)
-        # The time step depends on the radii only: refuse a bad dt before a long insertion.
-        m, _ = masses(rad, g.density, g.mass_model)
-        check_dt(config.contact, config.integrator, m, config.has_boundary, where)
-        pos = insert(rng, rad, mill, g.region, where)
-        n = len(rad)
-        vel = np.zeros((n, 2))
-        spin = np.zeros(n)
+        pos, vel, spin, rad = _random(config, where)
     m, inertia = masses(rad, g.density, g.mass_model)
-    return {
-        "position": pos,
-        "velocity": vel,
-        "spin": spin,
-        "radius": rad,
-        "mass": m,
-        "inertia": inertia,
-    }
+    return {"position": pos, "velocity": vel, "spin": spin, "radius": rad, "mass": m,
+            "inertia": inertia}
+
+
+def _explicit(g: GrainsSection, mill: MillSection | None, where: str | None) -> tuple:
+    """(position (N, 2), velocity (N, 2), spin (N,), radius (N,)) of explicit grains, checked."""
+    if g.positions is None or g.radii is None:
+        missing = "positions" if g.positions is None else "radii"
+        raise SceneError(f"grains.{missing}", "missing; explicit grains need both", where)
+    pos = np.array(g.positions, dtype=np.float64).reshape(-1, 2)
+    rad = np.array(g.radii, dtype=np.float64)
+    n = len(rad)
+    if len(pos) != n:
+        raise SceneError("grains.positions", f"has {len(pos)} entries but radii has {n}", where)
+    if n == 0:
+        raise SceneError("grains.positions", "no grains given", where)
+    vel = np.zeros((n, 2))
+    if g.velocities is not None:
+        vel = np.array(g.velocities, dtype=np.float64).reshape(-1, 2)
+        if len(vel) != n:
+            raise SceneError("grains.velocities", f"needs {n} entries, has {len(vel)}", where)
+    spin = np.zeros(n)
+    if g.spins is not None:
+        spin = np.array(g.spins, dtype=np.float64)
+        if len(spin) != n:
+            raise SceneError("grains.spins", f"needs {n} entries, has {len(spin)}", where)
+    if mill is not None:
+        reach = np.hypot(pos[:, 0], pos[:, 1]) + rad
+        bad = np.flatnonzero(reach > mill.radius)
+        if bad.size:
+            k = int(bad[0])
+            raise SceneError(
+                f"grains.positions[{k}]",
+                f"grain reaches {reach[k]:.4g} cm from the axis, outside the drum "
+                f"(radius {mill.radius:g} cm); move it inside",
+                where,
+            )
+    if not g.allow_overlap:
+        pair = first_overlap(pos, rad)
+        if pair is not None:
+            a, b = pair
+            raise SceneError(
+                f"grains.positions[{b}]",
+                f"grain {b} overlaps grain {a}; move it or set grains.allow_overlap = true",
+                where,
+            )
+    return pos, vel, spin, rad
+
+
+def _random(config: SceneConfig, where: str | None) -> tuple:
+    """(position, velocity, spin, radius) of a seeded random insertion (at rest)."""
+    g = config.grains
+    if g.count is None or g.radius is None:
+        missing = "count" if g.count is None else "radius"
+        raise SceneError(
+            f"grains.{missing}", "missing; random insertion needs count and radius", where
+        )
+    for k in ("velocities", "spins"):
+        if getattr(g, k) is not None:
+            raise SceneError(f"grains.{k}", "only for explicit grains (positions + radii)", where)
+    rng = np.random.default_rng(g.seed)
+    rmin, rmax = g.radius
+    rad = rng.uniform(rmin, rmax, size=g.count) if rmax > rmin else np.full(g.count, rmin)
+    # The time step depends on the radii only: refuse a bad dt before a long insertion.
+    m, _ = masses(rad, g.density, g.mass_model)
+    check_dt(config.contact, config.integrator, m, config.has_boundary, where)
+    pos = insert(rng, rad, config.mill, g.region, where)
+    return pos, np.zeros((len(rad), 2)), np.zeros(len(rad)), rad
 
 
 def first_overlap(pos: np.ndarray, rad: np.ndarray) -> tuple[int, int] | None:
@@ -121,6 +122,10 @@ def first_overlap(pos: np.ndarray, rad: np.ndarray) -> tuple[int, int] | None:
     return int(min(i[k], j[k])), int(max(i[k], j[k]))
 
 
+#: Candidates drawn per try and tries per grain of the random insertion.
+BATCH, TRIES = 64, 200
+
+
 def insert(
     rng: np.random.Generator,
     rad: np.ndarray,
@@ -128,31 +133,14 @@ def insert(
     region: tuple[float, ...] | None,
     where: str | None,
 ) -> np.ndarray:
-    """Seeded random sequential insertion without overlap, largest grains first.
+    """Seeded random sequential insertion without overlap, largest grains first: (N, 2) cm.
 
     Inside the drum by default, or inside ``region`` = [xmin, ymin, xmax, ymax]. Candidates are
     drawn in batches and tested against a cell grid, so 10⁵ grains insert in seconds.
     """
     n = len(rad)
     gap = 1e-3 * float(rad.min())  # a small clearance: inserted grains start out of contact
-    if region is not None:
-        if len(region) != 4 or region[2] <= region[0] or region[3] <= region[1]:
-            raise SceneError(
-                "grains.region", "expected [xmin, ymin, xmax, ymax] with min < max", where
-            )
-        x0, y0, x1, y1 = region
-        area = (x1 - x0) * (y1 - y0)
-        key = "grains.region"
-    elif mill is not None:
-        big_r = mill.radius
-        area = math.pi * big_r**2
-        key = "grains.count"
-    else:
-        raise SceneError(
-            "grains.region",
-            "random insertion without a drum needs a region [xmin, ymin, xmax, ymax]",
-            where,
-        )
+    key, lo, area, draw = _space(mill, region, gap, where)
     fill = float(np.sum(np.pi * rad**2)) / area
     # Random sequential addition of discs jams near a covered fraction of 0.55; stay well below.
     if fill > 0.5:
@@ -162,49 +150,69 @@ def insert(
             "(random insertion works up to ~50%); use fewer or smaller grains",
             where,
         )
-    order = np.argsort(-rad, kind="stable")
     cell = 2.0 * float(rad.max()) + gap
-    if region is not None:
-        lo = np.array([x0, y0])
-    else:
-        lo = np.array([-big_r, -big_r])
     grid: dict[tuple[int, int], list[int]] = {}
     pos = np.zeros((n, 2))
-    batch = 64
-    for idx in order:
-        r = rad[idx]
-        placed = False
-        for _attempt in range(200):
-            if region is not None:
-                cand = rng.uniform([x0 + r, y0 + r], [x1 - r, y1 - r], size=(batch, 2))
-            else:
-                rr = (big_r - r - gap) * np.sqrt(rng.uniform(0.0, 1.0, batch))
-                th = rng.uniform(0.0, 2 * np.pi, batch)
-                cand = np.stack([rr * np.cos(th), rr * np.sin(th)], axis=1)
-            cells = ((cand - lo) / cell).astype(np.int64)
-            for c in range(batch):
-                cx, cy = int(cells[c, 0]), int(cells[c, 1])
-                near = [
-                    k
-                    for dx in (-1, 0, 1)
-                    for dy in (-1, 0, 1)
-                    for k in grid.get((cx + dx, cy + dy), ())
-                ]
-                if near:
-                    d = np.hypot(*(pos[near] - cand[c]).T)
-                    if np.any(d < rad[near] + r + gap):
-                        continue
-                pos[idx] = cand[c]
-                grid.setdefault((cx, cy), []).append(int(idx))
-                placed = True
-                break
-            if placed:
-                break
-        if not placed:
+    for idx in np.argsort(-rad, kind="stable"):
+        if not _place(int(idx), rng, rad, pos, grid, draw, lo, cell, gap):
             raise SceneError(
                 key,
                 f"cannot insert grain {int(idx)} of {n} without overlap after "
-                f"{200 * batch} tries; use fewer or smaller grains",
+                f"{TRIES * BATCH} tries; use fewer or smaller grains",
                 where,
             )
     return pos
+
+
+def _space(mill: MillSection | None, region: tuple[float, ...] | None, gap: float,
+           where: str | None):
+    """(key to blame, grid origin (2,) cm, area cm², ``draw(rng, r)`` → (BATCH, 2) candidate
+    centres for a grain of radius r) of the insertion space: the region, else the drum."""
+    if region is not None:
+        if len(region) != 4 or region[2] <= region[0] or region[3] <= region[1]:
+            raise SceneError(
+                "grains.region", "expected [xmin, ymin, xmax, ymax] with min < max", where
+            )
+        x0, y0, x1, y1 = region
+
+        def draw(rng: np.random.Generator, r: float) -> np.ndarray:
+            return rng.uniform([x0 + r, y0 + r], [x1 - r, y1 - r], size=(BATCH, 2))
+
+        return "grains.region", np.array([x0, y0]), (x1 - x0) * (y1 - y0), draw
+    if mill is None:
+        raise SceneError(
+            "grains.region",
+            "random insertion without a drum needs a region [xmin, ymin, xmax, ymax]",
+            where,
+        )
+    big_r = mill.radius
+
+    def draw(rng: np.random.Generator, r: float) -> np.ndarray:
+        rr = (big_r - r - gap) * np.sqrt(rng.uniform(0.0, 1.0, BATCH))
+        th = rng.uniform(0.0, 2 * np.pi, BATCH)
+        return np.stack([rr * np.cos(th), rr * np.sin(th)], axis=1)
+
+    return "grains.count", np.array([-big_r, -big_r]), math.pi * big_r**2, draw
+
+
+def _place(idx: int, rng: np.random.Generator, rad: np.ndarray, pos: np.ndarray,
+           grid: dict[tuple[int, int], list[int]], draw, lo: np.ndarray, cell: float,
+           gap: float) -> bool:
+    """Place grain ``idx`` at the first candidate clear of the grains placed so far (in
+    ``grid``, cells of side ``cell`` from ``lo``); False after :data:`TRIES` batches."""
+    r = rad[idx]
+    for _attempt in range(TRIES):
+        cand = draw(rng, r)
+        cells = ((cand - lo) / cell).astype(np.int64)
+        for c in range(BATCH):
+            cx, cy = int(cells[c, 0]), int(cells[c, 1])
+            near = [k for dx in (-1, 0, 1) for dy in (-1, 0, 1)
+                    for k in grid.get((cx + dx, cy + dy), ())]
+            if near:
+                d = np.hypot(*(pos[near] - cand[c]).T)
+                if np.any(d < rad[near] + r + gap):
+                    continue
+            pos[idx] = cand[c]
+            grid.setdefault((cx, cy), []).append(idx)
+            return True
+    return False
