@@ -7,13 +7,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from tmill.scene import SECTIONS, Scene, load_scene, masses
 from tmill.schema import validate_section
 from tmill.validation.exact import HeadOn
+
+if TYPE_CHECKING:  # imports Taichi; the cases import it only when they run
+    from tmill.engine.simulation import Simulation
 
 _NO_RUN = {"settle_time": 0.0, "spinup_time": 0.0, "measure_time": 0.0}
 
@@ -166,7 +169,7 @@ class InclineResult:
     slip_speed: float  # |g_t| at the end, cm/s
 
 
-def _velocities_after_transient(sim: Any, duration: float,
+def _velocities_after_transient(sim: Simulation, duration: float,
                                 dt: float) -> tuple[np.ndarray, np.ndarray, float]:
     """Run ``duration`` s; return the velocities (N, 3) at 1/4 and at the end of it, and the
     time between them (s). The first quarter is well past the ~1/(3γ_T) start-up transient."""
@@ -341,7 +344,7 @@ class _Histories:
     d: np.ndarray
 
 
-def _record(sim: Any, items: list[Impact], lay: _Layout, n_total: int, clamp: bool,
+def _record(sim: Simulation, items: list[Impact], lay: _Layout, n_total: int, clamp: bool,
             stiffness: float, gamma_n: float) -> _Histories:
     """Step ``sim`` ``n_total`` times, sampling every impact after each step."""
     ia = np.array(lay.idx_a)

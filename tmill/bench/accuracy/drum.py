@@ -15,13 +15,17 @@ import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from tmill.bench.accuracy.plan import DEFAULT, DEFAULT_DT, SCHEMES, Plan, Scheme, dt_key
 from tmill.bench.accuracy.results import DrumLedger, DrumRun, Ledger, TimedCost
 from tmill.scene import Scene, load_scene
+
+if TYPE_CHECKING:  # both import Taichi; the study imports them only when it runs
+    from tmill.engine.simulation import Simulation
+    from tmill.io.runfile import RunWriter
 
 Log = Callable[[str], None]
 
@@ -95,7 +99,7 @@ def _initial_q(sc: Scene) -> np.ndarray:
     return q
 
 
-def carry_state(sim: Any, q_src: np.ndarray, dt_src: float, perturb_seed: int = 0,
+def carry_state(sim: Simulation, q_src: np.ndarray, dt_src: float, perturb_seed: int = 0,
                 perturb_speed: float = 1e-4) -> None:
     """Put the state ``q_src`` (Nordsieck (order, N, 3), scaled with ``dt_src`` s) into ``sim``
     at step 0.
@@ -131,7 +135,7 @@ def carry_state(sim: Any, q_src: np.ndarray, dt_src: float, perturb_seed: int = 
 class _Timed:
     """One configuration being timed: ``steps`` per segment, segment wall and CPU times (s)."""
 
-    sim: Any
+    sim: Simulation
     steps: int
     rebuilds0: int
     walls: list[float] = field(default_factory=list)
@@ -179,7 +183,7 @@ def time_drum_all(plan: Plan, prep: Prepared, log: Log) -> dict[str, dict[str, T
 # -- one measured run ------------------------------------------------------------------------
 
 
-def _writer(path: Path, sc: Scene) -> Any:
+def _writer(path: Path, sc: Scene) -> RunWriter:
     """A scratch run file for the frames that :class:`RunStatistics` analyses."""
     from tmill import __version__
     from tmill.io.runfile import RunMeta, RunWriter
@@ -190,7 +194,7 @@ def _writer(path: Path, sc: Scene) -> Any:
                      overwrite=True, versions={"tmill": __version__})
 
 
-def _ledger_row(sim: Any) -> list[float]:
+def _ledger_row(sim: Simulation) -> list[float]:
     """t (s) and the ledger's cumulative terms (erg): E_kin, E_pot, E_el, W, D_n, D_t."""
     e = sim.energies()
     dn, dtg = sim.dissipated
@@ -198,7 +202,7 @@ def _ledger_row(sim: Any) -> list[float]:
             e["elastic"], sim.wall_work, dn, dtg]
 
 
-def _record(sim: Any, writer: Any, frames: int,
+def _record(sim: Simulation, writer: RunWriter, frames: int,
             frame_steps: int) -> tuple[np.ndarray, list[float], float]:
     """Run ``frames`` frames into ``writer``; returns the ledger rows (frames + 1, 7), the wall
     time of each frame's steps and the total wall time (s)."""
@@ -256,7 +260,7 @@ def drum_ledger(led: np.ndarray, frames: int, per_rev: int) -> DrumLedger:
 
 
 def drum_run(plan: Plan, scheme: Scheme, dt: float, prep: Prepared, seed: int,
-             workdir: Path, sim: Any = None) -> DrumRun:
+             workdir: Path, sim: Simulation | None = None) -> DrumRun:
     """One revolution (``drum_frames`` × ``frame_time``) of the drum from the prepared state,
     frames recorded to a scratch run file in ``workdir`` and analysed with
     :class:`RunStatistics`; the energy ledger tracked (``track_dissipation=True``); guards on.

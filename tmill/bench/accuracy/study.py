@@ -32,7 +32,9 @@ from tmill.bench.accuracy.plan import (
 from tmill.bench.accuracy.report import fmt, write_report
 from tmill.bench.accuracy.results import (
     DrumRun,
+    GasDrift,
     ImpactErrors,
+    InclineErrors,
     Meta,
     Reference,
     Results,
@@ -111,8 +113,8 @@ def _impacts(p: _Progress, plan: Plan) -> None:
 
 def _side_cases(p: _Progress, plan: Plan) -> None:
     """The incline and the conservative gas for the plan's side schemes."""
-    incline: dict = {}
-    drift: dict = {}
+    incline: dict[str, dict[str, InclineErrors]] = {}
+    drift: dict[str, dict[str, GasDrift]] = {}
     for s in SCHEMES:
         if s.key not in plan.side_schemes:
             continue
