@@ -1,4 +1,4 @@
-"""Run files: the HDF5 (H5MD-style) file a simulation writes and every analysis reads."""
+"""Run files: the HDF5 (H5MD 1.1) file a simulation writes and every analysis reads."""
 
 from tmill.io.runfile import RunFile, RunWriter
 

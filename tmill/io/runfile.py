@@ -1,9 +1,11 @@
-"""The run file: one HDF5 file per run, in an H5MD-style layout (see docs/file-format.md).
+"""The run file: one HDF5 file per run, laid out as H5MD 1.1 (see docs/file-format.md).
 
-Writing appends one frame at a time and flushes, so a killed run leaves a file that opens and
-holds every frame up to the last flush. Frame ``k`` is committed once the shared ``step`` dataset
-(written last, fill value -1) holds a non-negative entry ``k``; readers ignore anything past the
-last committed frame. Needs h5py and numpy only (no Taichi).
+Writing appends one frame at a time: every dataset of the frame grows by its rows, the rows are
+written with the shared ``step`` dataset (fill value -1) last, and the file is flushed once. A
+frame that fails half-way is cut off again before anything else is written, so every flushed
+state has ``step``, ``time`` and every ``value`` of equal length. Frame ``k`` is committed once
+``step`` holds a non-negative entry ``k``; ``RunFile`` also ignores rows past the shortest
+dataset, as files of earlier versions may have them. Needs h5py and numpy only (no Taichi).
 """
 
 from __future__ import annotations
@@ -20,37 +22,24 @@ from typing import Any
 import h5py
 import numpy as np
 
+from tmill import __version__
 from tmill.errors import OutputError, RunFileError, SceneError
 from tmill.frame import Contacts, Frame
+from tmill.io.h5md import (
+    CONTACT_FIELDS,
+    GRAIN_SERIES,
+    GRAIN_STATIC,
+    GRAINS,
+    OBSERVABLES,
+    conform,
+)
 from tmill.scene import SceneConfig, resolve
 
 FORMAT_NAME = "tmill-run"
 FORMAT_VERSION = 1
 
-GRAINS = "/particles/grains"
-#: Per-grain time series: name -> (trailing shape as a function of N, dtype, unit).
-GRAIN_SERIES: dict[str, tuple[tuple[int, ...], str, str]] = {
-    "position": ((2,), "f8", "cm"),
-    "velocity": ((2,), "f8", "cm s-1"),
-    "angle": ((), "f8", "rad"),
-    "omega": ((), "f8", "rad s-1"),
-    "pressure": ((), "f8", "dyn"),
-}
-#: Scalar time series under /observables: name -> unit.
-OBSERVABLES: dict[str, str] = {
-    "drum_omega": "rad s-1",
-    "wall_torque": "dyn cm",
-    "wall_work": "erg",
-    "kinetic_energy": "erg",
-}
 #: Frames per chunk of the per-frame scalar datasets.
 FRAME_CHUNK = 256
-CONTACT_FIELDS: dict[str, tuple[str, str]] = {
-    "i": ("i4", ""),
-    "j": ("i4", ""),
-    "fn": ("f8", "dyn"),
-    "ft": ("f8", "dyn"),
-}
 
 
 @dataclass
@@ -80,14 +69,8 @@ def check_writable(path: Path, overwrite: bool) -> None:
         raise OutputError(f"{path}: directory {parent} is not writable; choose another --out")
 
 
-def _write_header(f: h5py.File, meta: RunMeta, versions: dict[str, str]) -> None:
-    """The H5MD header (version, creator, author) and tmill's /parameters."""
-    h5 = f.create_group("h5md")
-    h5.attrs["version"] = np.array([1, 1], dtype=np.int32)
-    creator = h5.create_group("creator")
-    creator.attrs["name"] = "tmill"
-    creator.attrs["version"] = versions.get("tmill", "")
-    h5.create_group("author").attrs["name"] = os.environ.get("USER", "tmill user")
+def _write_parameters(f: h5py.File, meta: RunMeta, versions: dict[str, str]) -> None:
+    """tmill's /parameters: the format tag, the scene, the versions and the run's status."""
     params = f.create_group("parameters")
     params.attrs["format"] = FORMAT_NAME
     params.attrs["format_version"] = FORMAT_VERSION
@@ -137,21 +120,23 @@ class RunWriter:
             raise OutputError(
                 f"{self.path}: cannot create ({exc.strerror or exc}); check the path"
             ) from None
-        _write_header(self._f, meta, versions or {})
+        versions = versions or {}
+        _write_parameters(self._f, meta, versions)
         grains = self._f.create_group(GRAINS)
-        for name, unit in (("radius", "cm"), ("mass", "g"), ("inertia", "g cm2")):
-            ds = grains.create_dataset(name, data=np.asarray(static[name], dtype=np.float64))
-            ds.attrs["unit"] = unit
+        for name in GRAIN_STATIC:
+            grains.create_dataset(name, data=np.asarray(static[name], dtype=np.float64))
+        self._frames = 0
         self._create_series(grains, n)
         self._contacts: dict[str, h5py.Dataset] = {}
         if contacts:
             self._create_contacts(n)
+        conform(self._f, versions.get("tmill", __version__))
         self._f.flush()
 
     def _create_series(self, grains: h5py.Group, n: int) -> None:
         """The shared step/time pair, hard-linked into every time-series group (H5MD allows
-        this; ``step`` is resized and written last in each append, so it is the commit marker),
-        the per-grain series and the observables."""
+        this; ``step`` is written last in each append, so it is the commit marker), the
+        per-grain series and the observables. Their units are set by :func:`conform`."""
         f = self._f
         self._step = f.create_dataset(
             "/frames/step", shape=(0,), maxshape=(None,), dtype="i8", chunks=(FRAME_CHUNK,),
@@ -159,23 +144,20 @@ class RunWriter:
         self._time = f.create_dataset(
             "/frames/time", shape=(0,), maxshape=(None,), dtype="f8", chunks=(FRAME_CHUNK,),
             fillvalue=np.nan)
-        self._time.attrs["unit"] = "s"
         self._series: dict[str, h5py.Dataset] = {}
         for name in self.quantities:
-            tail, dtype, unit = GRAIN_SERIES[name]
+            tail, dtype, _ = GRAIN_SERIES[name]
             g = grains.create_group(name)
             ds = g.create_dataset("value", shape=(0, n, *tail), maxshape=(None, n, *tail),
                                   dtype=dtype, chunks=(1, n, *tail))
-            ds.attrs["unit"] = unit
             g["step"] = self._step
             g["time"] = self._time
             self._series[name] = ds
         self._obs: dict[str, h5py.Dataset] = {}
-        for name, unit in OBSERVABLES.items():
+        for name in OBSERVABLES:
             g = f.create_group(f"/observables/{name}")
             ds = g.create_dataset("value", shape=(0,), maxshape=(None,), dtype="f8",
                                   chunks=(FRAME_CHUNK,))
-            ds.attrs["unit"] = unit
             g["step"] = self._step
             g["time"] = self._time
             self._obs[name] = ds
@@ -188,11 +170,9 @@ class RunWriter:
         )
         # About two frames' contacts per chunk: small runs stay small, large ones stream.
         rows = int(min(65536, max(1024, 4 * n)))
-        for name, (dtype, unit) in CONTACT_FIELDS.items():
+        for name, (dtype, _) in CONTACT_FIELDS.items():
             ds = cg.create_dataset(name, shape=(0,), maxshape=(None,), dtype=dtype,
                                    chunks=(rows,))
-            if unit:
-                ds.attrs["unit"] = unit
             self._contacts[name] = ds
         self._offset = cg.create_dataset(
             "offset", shape=(1,), maxshape=(None,), dtype="i8", chunks=(FRAME_CHUNK,), data=[0]
@@ -200,7 +180,9 @@ class RunWriter:
 
     @classmethod
     def reopen(cls, path: str | os.PathLike, frames: int) -> RunWriter:
-        """Reopen an interrupted run file for appending, truncated to ``frames`` frames."""
+        """Reopen an interrupted run file for appending, truncated to ``frames`` frames (every
+        dataset is cut to them, so the lengths agree again). A file of an earlier version gets the
+        current H5MD metadata and unit strings; the rows it keeps are not rewritten."""
         self = cls.__new__(cls)
         self.path = Path(path)
         try:
@@ -219,19 +201,37 @@ class RunWriter:
         if self.contacts:
             self._contacts = {k: f["contacts"][k] for k in CONTACT_FIELDS}
             self._offset = f["contacts/offset"]
-            end = int(self._offset[frames])
-            self._offset.resize(frames + 1, axis=0)
-            for ds in self._contacts.values():
-                ds.resize(end, axis=0)
-        for ds in (*self._series.values(), *self._obs.values(), self._step, self._time):
-            ds.resize(frames, axis=0)
+        self._truncate(frames)
+        self._frames = frames
+        conform(f, __version__)
         f["parameters"].attrs["status"] = "running"
         f.flush()
         return self
 
     @property
     def frames(self) -> int:
-        return int(self._step.shape[0])
+        """Committed frames: those written and flushed whole."""
+        return self._frames
+
+    def _per_frame(self) -> tuple[h5py.Dataset, ...]:
+        """The datasets with one row per frame (``step`` and ``time`` once: they are shared)."""
+        return (*self._series.values(), *self._obs.values(), self._time, self._step)
+
+    def _resize(self, frames: int, rows: int) -> None:
+        """Every dataset to ``frames`` frames and the contact lists to ``rows`` rows; datasets
+        already at that length are not touched."""
+        sized = [(ds, frames) for ds in self._per_frame()]
+        if self.contacts:
+            sized += [(self._offset, frames + 1)]
+            sized += [(ds, rows) for ds in self._contacts.values()]
+        for ds, length in sized:
+            if ds.shape[0] != length:
+                ds.resize(length, axis=0)
+
+    def _truncate(self, frames: int) -> None:
+        """Cut every dataset back to ``frames`` committed frames."""
+        rows = int(self._offset[frames]) if self.contacts else 0
+        self._resize(frames, rows)
 
     def _room(self) -> float:
         """Bytes the file may still grow by: free disk space, and the process's file-size limit."""
@@ -247,8 +247,7 @@ class RunWriter:
         # end lies beyond its real size and it no longer opens), so stop *before* a frame that
         # might not fit: the chunks this frame allocates (exactly: uncompressed chunks are
         # allocated whole) plus slack for metadata.
-        grow = [(ds, 1) for ds in (*self._series.values(), *self._obs.values(), self._step,
-                                   self._time)]
+        grow = [(ds, 1) for ds in self._per_frame()]
         if self.contacts:
             grow += [(ds, len(frame.contacts)) for ds in self._contacts.values()]
             grow.append((self._offset, 1))
@@ -268,40 +267,47 @@ class RunWriter:
         """Write one frame and flush. ``observables`` has a value for each name in OBSERVABLES.
 
         Raises OutputError, before writing anything, when the frame might not fit on the disk.
+        A frame that fails part-way (any exception) is cut off again, so the file keeps equal
+        lengths and ``frames`` stays the committed count.
         """
-        k = self.frames
+        k = self._frames
         self._check_room(frame, k)
         try:
-            for name, ds in self._series.items():
-                value = getattr(frame, name)
-                ds.resize(k + 1, axis=0)
-                ds[k] = value
-            for name, ds in self._obs.items():
-                ds.resize(k + 1, axis=0)
-                ds[k] = observables.get(name, np.nan)
-            if self.contacts:
-                c = frame.contacts
-                start = int(self._offset[k])
-                end = start + len(c)
-                for name, ds in self._contacts.items():
-                    ds.resize(end, axis=0)
-                    ds[start:end] = getattr(c, name)
-                self._offset.resize(k + 2, axis=0)
-                self._offset[k + 1] = end
-            self._time.resize(k + 1, axis=0)
-            self._time[k] = frame.time
-            self._step.resize(k + 1, axis=0)
-            self._step[k] = frame.step
+            self._write(frame, observables, k)
             self._f.flush()
-        except (OSError, RuntimeError) as exc:  # h5py raises RuntimeError from a failed flush
-            raise OutputError(
-                f"{self.path}: writing frame {k} failed ({exc}); frames 0..{k - 1} are intact "
-                "(disk full or file size limit?)"
-            ) from None
+        except BaseException as exc:
+            with contextlib.suppress(Exception):
+                self._truncate(k)
+            if isinstance(exc, (OSError, RuntimeError)):  # h5py: RuntimeError from a flush
+                raise OutputError(
+                    f"{self.path}: writing frame {k} failed ({exc}); frames 0..{k - 1} are "
+                    "intact (disk full or file size limit?)"
+                ) from None
+            raise
+        self._frames = k + 1
+
+    def _write(self, frame: Frame, observables: dict[str, float], k: int) -> None:
+        """Frame ``k``'s rows: every dataset grows first, ``step`` is written last."""
+        start = int(self._offset[k]) if self.contacts else 0
+        end = start + (len(frame.contacts) if self.contacts else 0)
+        self._resize(k + 1, end)
+        for name, ds in self._series.items():
+            ds[k] = getattr(frame, name)
+        for name, ds in self._obs.items():
+            ds[k] = observables.get(name, np.nan)
+        if self.contacts:
+            for name, ds in self._contacts.items():
+                ds[start:end] = getattr(frame.contacts, name)
+            self._offset[k + 1] = end
+        self._time[k] = frame.time
+        self._step[k] = frame.step
 
     def close(self, status: str = "complete") -> None:
         if self._f.id.valid:
             try:
+                # A no-op unless a failed frame could not be cut off when it failed.
+                with contextlib.suppress(Exception):
+                    self._truncate(self._frames)
                 self._f["parameters"].attrs["status"] = status
             finally:
                 self._f.close()
@@ -324,7 +330,8 @@ def _why(exc: BaseException) -> str:
 
 
 class RunFile:
-    """Read access to a run file (possibly truncated by a killed run).
+    """Read access to a run file (possibly truncated by a killed run), of this version or an
+    earlier one (same paths; earlier files lack the H5MD box and units module).
 
     ``n_frames`` counts committed frames; ``truncated`` is True when the writer did not finish
     (status other than ``complete``) — the frames present are still consistent.
@@ -372,10 +379,14 @@ class RunFile:
     def _index(self, f: h5py.File) -> None:
         steps = f["/frames/step"][...]
         committed = int(np.argmax(steps < 0)) if (steps < 0).any() else len(steps)
-        lengths = [committed]
+        # Files of earlier versions may hold rows past the last committed frame (written before
+        # its step); the shortest dataset bounds what is complete.
+        lengths = [committed, f["/frames/time"].shape[0]]
         grains = f[GRAINS]
         self.quantities = tuple(q for q in GRAIN_SERIES if q in grains)
         lengths += [grains[q]["value"].shape[0] for q in self.quantities]
+        obs = f.get("observables", {})
+        lengths += [obs[k]["value"].shape[0] for k in OBSERVABLES if k in obs]
         self.has_contacts = "contacts" in f
         if self.has_contacts:
             off = f["contacts/offset"]
