@@ -10,6 +10,7 @@ import h5py
 import numpy as np
 import pytest
 
+from helpers import G, row_frame, write_run
 from tmill.analysis.maps import PressureMaps, close_pairs, stress_maximum
 from tmill.analysis.statistics import (
     RunStatistics,
@@ -20,76 +21,6 @@ from tmill.analysis.statistics import (
     spearman,
 )
 from tmill.errors import OutputError, RunFileError
-from tmill.frame import Contacts, Frame
-from tmill.io.runfile import RunMeta, RunWriter
-from tmill.scene import SceneConfig, resolve
-
-G = 981.0
-D = 8.0
-
-
-def scene(omega: float = 2.0, dt: float = 0.01) -> SceneConfig:
-    return resolve({"name": "synthetic", "mill": {"diameter": D, "omega": omega},
-                    "gravity": {"g": G}, "integrator": {"dt": dt}, "walls": []})
-
-
-def contacts_of(pairs, fn, wall=()) -> Contacts:
-    """Contacts from grain pairs (M, 2) with normal forces fn (M,) plus drum-wall grains."""
-    pairs = np.asarray(pairs, dtype=np.int32).reshape(-1, 2)
-    i = np.concatenate([pairs[:, 0], np.asarray(wall, dtype=np.int32)])
-    j = np.concatenate([pairs[:, 1], np.full(len(wall), -1, dtype=np.int32)])
-    f = np.concatenate([np.asarray(fn, dtype=np.float64), np.full(len(wall), 100.0)])
-    return Contacts(i, j, f, np.zeros_like(f))
-
-
-def write_run(
-    path: Path,
-    frames: list[dict],
-    radius: np.ndarray,
-    mass: np.ndarray | None = None,
-    omega: float = 2.0,
-    status: str = "complete",
-    contacts: bool = True,
-    quantities: tuple[str, ...] = ("position", "velocity", "angle", "omega", "pressure"),
-    dt: float = 0.01,
-) -> Path:
-    """Write a synthetic run file. Each frame dict has position, pressure, pairs, fn and
-    optionally velocity, omega, wall_torque, wall_work, kinetic_energy."""
-    n = len(radius)
-    mass = np.full(n, 1.0) if mass is None else mass
-    inertia = 0.5 * mass * radius ** 2
-    w = RunWriter(path, RunMeta(scene=scene(omega, dt)),
-                  static={"radius": radius, "mass": mass, "inertia": inertia},
-                  quantities=quantities, contacts=contacts)
-    for k, fr in enumerate(frames):
-        frame = Frame(
-            step=k, time=k * dt, position=np.asarray(fr["position"], dtype=np.float64),
-            radius=radius, pressure=np.asarray(fr["pressure"], dtype=np.float64),
-            contacts=contacts_of(fr.get("pairs", np.zeros((0, 2))), fr.get("fn", []),
-                                 fr.get("wall", ())),
-            velocity=np.asarray(fr.get("velocity", np.zeros((n, 2))), dtype=np.float64),
-            angle=np.zeros(n), omega=np.asarray(fr.get("omega", np.zeros(n)), dtype=np.float64),
-            mass=mass, inertia=inertia,
-        )
-        obs = {"drum_omega": omega, "wall_torque": fr.get("wall_torque", np.nan),
-               "wall_work": fr.get("wall_work", np.nan),
-               "kinetic_energy": fr.get("kinetic_energy", np.nan)}
-        w.append(frame, obs)
-    w.close(status)
-    return path
-
-
-def row_frame(p_middle: float = 5000.0, y: float = -3.0) -> dict:
-    """A compressed row of 5 grains (R = 0.1 cm) at height y; grain 2 has pressure p_middle."""
-    pos = np.stack([np.arange(5) * 0.19 - 0.38, np.full(5, y)], axis=1)
-    p = np.array([1500.0, 2500.0, p_middle, 3500.0, 1200.0])
-    return {"position": pos, "pressure": p, "pairs": [[0, 1], [1, 2], [2, 3], [3, 4]],
-            "fn": [1000.0] * 4}
-
-
-# ---------------------------------------------------------------------------------------------
-# Fits
-# ---------------------------------------------------------------------------------------------
 
 
 def test_linear_fit_matches_numpy_polyfit():

@@ -8,8 +8,8 @@ import json
 import h5py
 import numpy as np
 import pytest
-from test_statistics import row_frame, write_run
 
+from helpers import row_frame, write_run
 from tmill.cli import main
 
 RADIUS = np.full(5, 0.1)

@@ -9,8 +9,8 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
-from test_statistics import row_frame, write_run
 
+from helpers import row_frame, write_run
 from tmill.analysis import ForceChains
 from tmill.cli import main
 from tmill.commands.xdmf import chain_labels

@@ -54,7 +54,7 @@ def test_results_json_round_trips_through_the_typed_results():
     """The committed full study: read into typed records and written back, byte for byte."""
     from tmill.bench.accuracy.results import Results, clean
 
-    text = (Path(__file__).resolve().parents[1] / "docs" / "accuracy" / "results.json").read_text()
+    text = (Path(__file__).resolve().parents[2] / "docs" / "accuracy" / "results.json").read_text()
     res = Results.from_json(json.loads(text))
     assert res.drum.runs[0].ledger.revolutions
     assert json.dumps(clean(res.to_json()), indent=1) == text
