@@ -168,7 +168,7 @@ def _oblique_restitution(ax: Any, res: Results) -> None:
     ax.set_ylim(-0.05, 1.05)
     ax.set_xlabel("g_t / g_n  (g_n = 1 cm/s, R = 0.08 cm)", fontsize=8)
     ax.set_ylabel("ε_t = g_t' / g_t", fontsize=8)
-    ax.set_title("Tangential restitution; dotted: exact limits (notes §3)", fontsize=9)
+    ax.set_title("Tangential restitution; dotted: exact limits", fontsize=9)
     ax.legend(fontsize=5, ncol=2)
     _style(ax)
 

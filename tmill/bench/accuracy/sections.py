@@ -47,11 +47,11 @@ def headon_section(r: Context) -> list[str]:
     res, tc, dts = r.res, r.tc, r.dts
     L: list[str] = []
     add = L.append
-    add("## Head-on collisions (notes §2)\n")
+    add("## Head-on collisions\n")
     add("Impacts of two discs (R = 0.05/0.05, 0.05/0.11, 0.11/0.11 cm) and of one disc on a "
         "flat wall (R = 0.05, 0.11 cm) at 10 cm/s, each with first touch at four phases within "
         "a step (0.125 … 0.875), plus 1 and 100 cm/s for the smallest pair; e_n read 60+ steps "
-        "after release (Gear's higher orders relax, notes §5), t_c from a quadratic through "
+        "after release (Gear's higher orders relax), t_c from a quadratic through "
         "the samples around release, ξ_max from a parabola. Errors relative to the exact "
         "formulas.\n")
     for ck in res.impacts:
@@ -122,7 +122,7 @@ def _limits(r: Context) -> list[str]:
         "cap vanishes and every contact slides for a sliver of time, worth ~4·10⁻⁴ at "
         "g_t/g_n = 0.01). For two discs the normal turns during contact; at g_n = 1 cm/s "
         "and g_t/g_n = 50 this already moves ε_t by ~10⁻², which is why the limits are "
-        "checked at 0.01 cm/s (notes §3).\n")
+        "checked at 0.01 cm/s.\n")
     return L
 
 
@@ -130,7 +130,7 @@ def oblique_section(r: Context) -> list[str]:
     res, plan = r.res, r.res.plan
     L: list[str] = []
     add = L.append
-    add("## Oblique collisions (notes §3)\n")
+    add("## Oblique collisions\n")
     add("ε_t = g_t'/g_t over g_t/g_n = 0.01 … 50 at g_n = 1 cm/s (R = 0.08 cm; two discs and "
         "disc on wall; two touch phases), against an independent RK4 integration of the same "
         "law from exact first touch to bisected release "
@@ -154,7 +154,7 @@ def side_section(r: Context) -> list[str]:
     res, plan, tc, dts = r.res, r.res.plan, r.tc, r.dts
     L: list[str] = []
     add = L.append
-    add("## Disc on an incline (notes §4) and energy drift of a conservative gas\n")
+    add("## Disc on an incline and energy drift of a conservative gas\n")
     add("Incline: two discs (R = 0.1 cm, μ = 0.1) on walls at 10° (rolls: tan θ < 3μ) and "
         "30° (slides), released from rest at their equilibrium overlap; accelerations, creep "
         "speed and spin acceleration over 0.75 × "
