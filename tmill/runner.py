@@ -2,7 +2,7 @@
 
 Phases (integer steps fixed by the scene): settle (drum at rest) → spin-up (rotating, not
 recorded) → measure (a frame every ``frame_interval``). Operations on the Simulation do all the
-I/O: the frame writer (+ optional renderer), checkpoints and the progress line. Ctrl-C writes a
+I/O: the frame writer (+ optional renderer), checkpoints and the progress bar. Ctrl-C writes a
 checkpoint and exits 130; ``resume=True`` continues from it bitwise identically.
 """
 
@@ -27,7 +27,7 @@ from tmill.errors import OutputError, RunFileError
 from tmill.frame import Frame
 from tmill.io.checkpoint import checkpoint_path, load_checkpoint, save_checkpoint
 from tmill.io.runfile import RunMeta, RunWriter, check_writable
-from tmill.progress import Progress
+from tmill.progress import RunBar, RunProgress
 from tmill.scene import Scene, load_scene
 
 
@@ -91,13 +91,16 @@ def execute(
     *,
     overwrite: bool = False,
     resume: bool = False,
-    progress: bool | None = None,
+    progress: bool | RunProgress | None = None,
     arch: str = "cpu",
     threads: int | None = None,
     on_frame: Callable[[Frame], None] | None = None,
 ) -> RunReport:
     """Run a scene into ``out`` (HDF5). ``on_frame(frame)`` is called after each recorded frame
-    (the renderer uses it). With ``resume=True`` the scene is read from ``out`` itself."""
+    (the renderer uses it). With ``resume=True`` the scene is read from ``out`` itself.
+    ``progress``: a bar over the whole schedule (True / False; None: as
+    :func:`tmill.progress.enabled` decides), or a :class:`~tmill.progress.RunProgress` to report
+    the step and phase to at every kernel call."""
     out = Path(out)
     if resume:
         scene = _scene_from_run(out)
@@ -145,7 +148,8 @@ def _execute_locked(scene, out, overwrite, resume, progress, arch, threads, on_f
             ckpt_path.unlink(missing_ok=True)
         writer = _new_writer(scene, out, overwrite, arch, threads)
     total = scene.schedule.total_steps
-    bar = Progress(total, scene.dt, progress)
+    bar = _progress(progress, scene, sim.step)
+    bar.update(sim.step, scene.schedule.phase(sim.step))  # shown while the kernels compile
     sim.operations += _operations(sim, writer, bar, ckpt_path, on_frame)
     t0 = _time.perf_counter()
     steps0 = sim.step
@@ -153,16 +157,24 @@ def _execute_locked(scene, out, overwrite, resume, progress, arch, threads, on_f
         with _stop_on_signals(sim):
             sim.run_until(total)
     except BaseException as exc:
-        bar.done()
+        bar.close()
         _close_after(exc, sim, writer, out, ckpt_path)
         raise
     wall = _time.perf_counter() - t0
-    bar.done()
+    bar.update(total, "done")
+    bar.close()
     frames = writer.frames
     writer.close("complete")
     ckpt_path.unlink(missing_ok=True)
     sim.close()
     return RunReport(path=out, steps=total - steps0, frames=frames, wall_seconds=wall, n=scene.n)
+
+
+def _progress(progress: bool | RunProgress | None, scene: Scene, step: int) -> RunProgress:
+    """The caller's reporter, or a bar over the schedule starting at ``step`` (a resumed run)."""
+    if progress is not None and not isinstance(progress, bool):
+        return progress
+    return RunBar(scene.schedule.total_steps, scene.dt, scene.name, initial=step, show=progress)
 
 
 def _new_writer(scene: Scene, out: Path, overwrite: bool, arch: str,
@@ -180,7 +192,7 @@ def _new_writer(scene: Scene, out: Path, overwrite: bool, arch: str,
                      versions={"tmill": __version__, "taichi": ti.__version__})
 
 
-def _operations(sim, writer: RunWriter, bar: Progress, ckpt_path: Path,
+def _operations(sim, writer: RunWriter, bar: RunProgress, ckpt_path: Path,
                 on_frame: Callable[[Frame], None] | None) -> list:
     """The run's operations in their order at a step: guards, the torque reset, the frame
     writer (with checkpoints at most every ``output.checkpoint_interval`` s), progress."""

@@ -25,7 +25,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--threads", type=int, default=None, help="CPU threads for Taichi")
     p.add_argument("--scenes", metavar="DIR", default=None,
                    help="directory holding the paper scenes (default ./scenes)")
-    p.add_argument("--quiet", action="store_true", help="no progress line while running")
     p.set_defaults(func=main)
 
 
@@ -35,7 +34,7 @@ def main(args: argparse.Namespace) -> int:
     report = run_paper(
         out=args.out, quick=args.quick, overwrite=args.overwrite, reuse=args.reuse,
         threads=args.threads, render=not args.no_render, scenes_dir=args.scenes,
-        progress=False if args.quiet else None,
+        progress=None,
     )
     print(report.read_text())
     return 0

@@ -1,9 +1,13 @@
-"""``tmill run SCENE``: run a scene into an HDF5 run file."""
+"""``tmill run SCENE``: run a scene into an HDF5 run file.
+
+A progress bar over the whole schedule (settle, spin-up, measurement) on stderr when it is a
+terminal (``tmill --progress run`` forces it, ``-q`` silences it); the summary line on stdout.
+"""
 
 from __future__ import annotations
 
 import argparse
-import sys
+import logging
 from pathlib import Path
 
 from tmill.runtime import ARCHES
@@ -22,7 +26,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--overwrite", action="store_true", help="replace an existing output")
     p.add_argument("--resume", metavar="RUN.h5", help="continue an interrupted run")
     p.add_argument("--render", metavar="FILE.mp4", help="render a video while running")
-    p.add_argument("--quiet", action="store_true", help="no progress line")
     p.set_defaults(func=main)
 
 
@@ -43,7 +46,6 @@ def main(args: argparse.Namespace) -> int:
 
         scene = load_scene(scene_path(args.scene), overrides=overrides)
         out = Path(args.out) if args.out else Path("runs") / f"{scene.name}.h5"
-    progress = False if args.quiet else None
     from tmill import runner
 
     sink = None
@@ -57,10 +59,10 @@ def main(args: argparse.Namespace) -> int:
                                        bonds_of=chain_rule())
     try:
         report = runner.execute(scene, out, overwrite=args.overwrite, resume=bool(args.resume),
-                                progress=progress, arch=args.arch, threads=args.threads,
+                                progress=None, arch=args.arch, threads=args.threads,
                                 on_frame=on_frame)
     except runner.Interrupted as exc:
-        print(f"tmill run: {exc}", file=sys.stderr)
+        logging.getLogger("tmill.run").warning("%s", exc)
         return 130
     finally:
         if sink is not None:

@@ -1,13 +1,15 @@
 """``tmill sweep STUDY.toml``: run a parameter study on Dask distributed.
 
     tmill sweep STUDY.toml [--out DIR] [--workers N] [--scheduler ADDRESS] [--threads T]
-                           [--no-plots] [--dry-run] [--quiet]
+                           [--no-plots] [--dry-run] [-q | -v] [--progress | --no-progress]
 """
 
 from __future__ import annotations
 
 import argparse
-import sys
+import logging
+
+log = logging.getLogger("tmill.sweep")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -31,7 +33,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-plots", action="store_true", help="do not draw DIR/plots/")
     p.add_argument("--dry-run", action="store_true",
                    help="list the runs and what a sweep would do with each, run nothing")
-    p.add_argument("--quiet", action="store_true", help="no progress output")
     p.set_defaults(func=main)
 
 
@@ -61,13 +62,12 @@ def main(args: argparse.Namespace) -> int:
     try:
         results = dask_runner.run_study(study, out=out, workers=args.workers,
                                         scheduler=args.scheduler, threads=args.threads,
-                                        plots=not args.no_plots, progress=not args.quiet)
+                                        plots=not args.no_plots, progress=None)
     except dask_runner.StudyInterrupted as exc:
-        print(f"tmill sweep: {exc}", file=sys.stderr)
+        log.warning("%s", exc)
         return 130
     if results.failed:
-        if not args.quiet:
-            print(f"tmill sweep: {len(results.failed)} of {len(results.rows)} runs failed; "
-                  f"their errors are in {results.csv}", file=sys.stderr)
+        log.info("%d of %d runs failed; their errors are in %s", len(results.failed),
+                 len(results.rows), results.csv)
         return 1
     return 0

@@ -11,8 +11,8 @@ first run); everything else here is numpy, h5py and matplotlib.
 
 from __future__ import annotations
 
+import logging
 import os
-import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -26,6 +26,8 @@ from tmill.reproduce.report import write_report
 
 __all__ = ["PAPER_SCENES", "QUICK_OVERRIDES", "Claim", "evaluate_claims", "render_snapshots",
            "run_paper", "write_report"]
+
+log = logging.getLogger("tmill.paper")
 
 #: The paper's regimes, slowest first.
 PAPER_SCENES = ("mill-omega02.toml", "mill-omega10.toml", "mill-omega19.toml")
@@ -51,7 +53,7 @@ def default_scenes_dir() -> Path:
 
 
 def _say(msg: str) -> None:
-    print(f"tmill paper: {msg}", file=sys.stderr, flush=True)
+    log.info("%s", msg)
 
 
 def render_snapshots(runs: Sequence[Path], out: Path, size: int = 800) -> list[Path]:

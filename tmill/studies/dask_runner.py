@@ -27,7 +27,6 @@ from __future__ import annotations
 import contextlib
 import json
 import logging
-import math
 import os
 import threading
 import time
@@ -38,7 +37,7 @@ from typing import Any
 
 from tmill.errors import OutputError, RunFileError, TmillError
 from tmill.studies.files import atomic_write
-from tmill.studies.progress import ConsoleProgress, Quiet, Report
+from tmill.studies.progress import ConsoleProgress, Live, Quiet, Report
 from tmill.studies.results import StudyResults, base_row, columns, fill_row, write_results
 from tmill.studies.study import RunSpec, Study, load_study
 from tmill.studies.worker import ANALYSIS_VERSION, PROGRESS_TOPIC, one_line, run_task
@@ -249,33 +248,6 @@ class _Sweep:
         self.save()
 
 
-class _Live:
-    """The running tasks' progress as the workers report it (events arrive in the client's
-    event-loop thread, so the dict is guarded)."""
-
-    def __init__(self, ids: set[str]) -> None:
-        self.ids = ids
-        self.finished: set[str] = set()
-        self._running: dict[str, float] = {}
-        self._lock = threading.Lock()
-
-    def on_event(self, event: Any) -> None:
-        _, msg = event
-        if isinstance(msg, dict) and msg.get("id") in self.ids:
-            with self._lock:
-                if msg["id"] not in self.finished:
-                    self._running[msg["id"]] = float(msg.get("fraction", 0.0))
-
-    def done(self, run_id: str) -> None:
-        with self._lock:
-            self.finished.add(run_id)
-            self._running.pop(run_id, None)
-
-    def running(self) -> dict[str, float]:
-        with self._lock:
-            return dict(self._running)
-
-
 def _submit(c: Any, tasks: list[dict[str, Any]]) -> dict[Any, dict[str, Any]]:
     """Submit every task; cheap work first: analyses, then resumed runs, then new runs (study
     order within each)."""
@@ -291,9 +263,7 @@ def _execute(sweep: _Sweep, n: int, scheduler: str | None, client: Any) -> None:
     Ctrl-C marks the unfinished ones interrupted and raises :class:`StudyInterrupted`."""
     report, total = sweep.report, len(sweep.study.runs)
     done = total - len(sweep.tasks)
-    live = _Live({t["id"] for t in sweep.tasks})
-    durations: list[float] = []
-    t0 = time.perf_counter()
+    live = Live({t["id"] for t in sweep.tasks})
     with connect(n, scheduler, client) as (c, where):
         report.message(f"running {len(sweep.tasks)} run{'s' * (len(sweep.tasks) != 1)} on "
                        f"{where}")
@@ -306,8 +276,6 @@ def _execute(sweep: _Sweep, n: int, scheduler: str | None, client: Any) -> None:
                     t = pending.pop(f)
                     live.done(t["id"])
                     row = sweep.take(f, t)
-                    if row["status"] == "complete":
-                        durations.append(row["wall_seconds"])
                     f.release()
                     done += 1
                     sweep.save()
@@ -317,16 +285,16 @@ def _execute(sweep: _Sweep, n: int, scheduler: str | None, client: Any) -> None:
                 running = live.running()
                 for rid in running:
                     sweep.rows[rid]["status"] = "running"
-                mean = sum(durations) / len(durations) if durations else math.nan
-                eta = mean * len(pending) / n if durations else math.inf
-                report.status(done, total, len(sweep.results.failed), running,
-                              time.perf_counter() - t0, eta)
+                report.status(done, total, len(sweep.results.failed), running)
                 time.sleep(POLL_INTERVAL)
         except KeyboardInterrupt:
+            report.close()
             sweep.interrupted(pending)
             with contextlib.suppress(Exception):
                 c.cancel(list(pending), force=True)
             raise StudyInterrupted(sweep.results) from None
+        finally:
+            report.close()
 
 
 def _prepare_out(study: Study, out: str | os.PathLike | None) -> Path:
@@ -352,7 +320,7 @@ def run_study(
     threads: int | None = 1,
     arch: str = "cpu",
     plots: bool = True,
-    progress: bool | ConsoleProgress = True,
+    progress: bool | None | ConsoleProgress = None,
 ) -> StudyResults:
     """Run a study (a study file, a dict or a :class:`Study`) into ``out`` (default
     ``sweeps/<name>``) and return its :class:`StudyResults`.
@@ -360,9 +328,10 @@ def run_study(
     ``workers``: processes of the local cluster (default: as many as there are runs to do, at most
     the CPU count); ``scheduler``: the address of an existing Dask scheduler instead; ``client``:
     an existing ``distributed.Client`` instead of either. ``threads``: Taichi CPU threads per run
-    (default 1, one core per worker). ``progress``: print a line per run on stderr (a
-    :class:`ConsoleProgress` to choose the stream). Ctrl-C raises :class:`StudyInterrupted` after
-    writing results.csv.
+    (default 1, one core per worker). ``progress``: a line per finished run (the ``tmill.sweep``
+    logger, INFO) and bars per running run where :func:`tmill.progress.enabled` says so (None:
+    decided there; False: nothing; a :class:`ConsoleProgress` of one's own). Ctrl-C raises
+    :class:`StudyInterrupted` after writing results.csv.
     """
     if workers is not None and workers < 1:
         raise TmillError("--workers: must be at least 1")
@@ -370,7 +339,7 @@ def run_study(
         study = load_study(study)
     out = _prepare_out(study, out)
     report: Report = progress if isinstance(progress, ConsoleProgress) else (
-        ConsoleProgress() if progress else Quiet())
+        Quiet() if progress is False else ConsoleProgress(name=study.name))
     sweep = _Sweep(study, out, report)
     sweep.plan(threads, arch)
     total, todo = len(study.runs), len(sweep.tasks)

@@ -3,7 +3,8 @@
 :func:`run_task` gets a plain dict (picklable, no scene objects: the worker loads the scene from
 the base file and the overrides itself) and returns a plain dict; it never raises for a failing
 run. Taichi starts inside the worker on first use (:func:`tmill.runner.execute`); the analysis is
-numpy and h5py only. Progress goes back to the client through Dask's event log.
+numpy and h5py only. Progress goes back to the client through Dask's event log: the step, the
+fraction done and the phase, from the first kernel call on (settling and spin-up included).
 """
 
 from __future__ import annotations
@@ -57,25 +58,34 @@ def analyse_run(path: str | os.PathLike) -> dict[str, Any]:
     return json_ready({"summary": summary, "regime": metrics})
 
 
-def _emit(run: str, fraction: float, state: str = "running") -> None:
-    """Tell the client (through Dask's event log) how far a run is; silent outside a worker."""
+def _emit(run: str, fraction: float, state: str = "running", **extra: Any) -> None:
+    """Tell the client (through Dask's event log) how far a run is: ``{"id", "fraction" (0..1),
+    "state", and "step", "total", "phase" once running}``; silent outside a worker."""
     with contextlib.suppress(Exception):
         from distributed import get_worker
 
-        get_worker().log_event(PROGRESS_TOPIC, {"id": run, "fraction": fraction, "state": state})
+        get_worker().log_event(PROGRESS_TOPIC, {"id": run, "fraction": fraction, "state": state,
+                                                **extra})
 
 
-def _progress_hook(run: str, total_steps: int) -> Callable[[Any], None]:
-    """``on_frame`` for the runner: a progress event at most every PROGRESS_INTERVAL s."""
-    last = [time.monotonic()]
+class _EventProgress:
+    """The runner's :class:`~tmill.progress.RunProgress` in a worker: an event at the first
+    report and then at most every PROGRESS_INTERVAL s (a run's first report carries the step it
+    starts from, so a resumed run's rate on the client counts only its new steps)."""
 
-    def hook(frame: Any) -> None:
+    def __init__(self, run: str, total_steps: int,
+                 emit: Callable[..., None] = _emit) -> None:
+        self.run, self.total, self.emit = run, max(int(total_steps), 1), emit
+        self._last: float | None = None
+
+    def update(self, step: int, phase: str) -> None:
         now = time.monotonic()
-        if now - last[0] >= PROGRESS_INTERVAL:
-            last[0] = now
-            _emit(run, frame.step / max(total_steps, 1))
+        if self._last is None or now - self._last >= PROGRESS_INTERVAL:
+            self._last = now
+            self.emit(self.run, step / self.total, step=int(step), total=self.total,
+                      phase=phase)
 
-    return hook
+    def close(self) -> None: ...
 
 
 def _simulate(task: dict[str, Any]) -> str:
@@ -85,9 +95,8 @@ def _simulate(task: dict[str, Any]) -> str:
 
     h5 = Path(task["run_file"])
     action = task["action"]
-    hook = _progress_hook(task["id"], int(task["total_steps"]))
-    kwargs = dict(progress=False, arch=task.get("arch", "cpu"), threads=task.get("threads"),
-                  on_frame=hook)
+    kwargs = dict(progress=_EventProgress(task["id"], int(task["total_steps"])),
+                  arch=task.get("arch", "cpu"), threads=task.get("threads"))
     if action == "resume":
         try:
             runner.execute(None, h5, resume=True, **kwargs)
