@@ -7,8 +7,10 @@ A change meant to keep results must leave every HDF5 dataset of these runs byte-
     python benchmarks/bitwise.py compare OUT_BEFORE OUT_AFTER
 
 The set: the three paper scenes, the small test mill with the serial and the parallel step, the
-normal force clamped and unclamped, and the Verlet integrator, and a box of straight walls. ``--only small`` records the
-small-mill variants alone (a minute), ``--jobs`` runs that many ``tmill run`` processes at once.
+normal force clamped and unclamped, and the Verlet integrator, and a box of straight walls.
+``--only small`` records the small-mill variants alone (a minute), ``--jobs`` runs that many
+``tmill run`` processes at once; ``compare --data-only`` judges the datasets alone (a change of
+the file's metadata, e.g. its H5MD groups, is then counted but not fatal).
 Attributes that depend on the machine or the code version (creator, package versions, author)
 are not compared; the scene JSON and every dataset are.
 """
@@ -98,7 +100,9 @@ def _compare_file(a: Path, b: Path) -> list[str]:
     return problems
 
 
-def compare(a: Path, b: Path) -> int:
+def compare(a: Path, b: Path, data_only: bool = False) -> int:
+    """Compare the runs of two folders; 1 if any dataset differs (or, unless ``data_only``, any
+    group or attribute)."""
     bad = 0
     files = sorted(p.name for p in a.glob("*.h5"))
     if not files:
@@ -110,10 +114,13 @@ def compare(a: Path, b: Path) -> int:
             bad += 1
             continue
         problems = _compare_file(a / name, b / name)
-        print(f"{name}: {'identical' if not problems else 'DIFFERENT'}")
-        for p in problems[:20]:
+        data = [p for p in problems if p.endswith("data differ")]
+        meta = [p for p in problems if p not in data]
+        verdict = "datasets identical" if not data else f"{len(data)} datasets DIFFER"
+        print(f"{name}: {verdict}; {len(meta)} metadata differences")
+        for p in (data + ([] if data_only else meta))[:20]:
             print(f"    {p}")
-        bad += bool(problems)
+        bad += bool(data) or (bool(meta) and not data_only)
     return 1 if bad else 0
 
 
@@ -127,10 +134,12 @@ def main() -> int:
     cmp = sub.add_parser("compare", help="compare two recorded folders dataset by dataset")
     cmp.add_argument("a", type=Path)
     cmp.add_argument("b", type=Path)
+    cmp.add_argument("--data-only", action="store_true",
+                     help="judge the datasets alone (metadata differences are counted, not fatal)")
     args = parser.parse_args()
     if args.what == "record":
         return record(args.out, args.only, args.jobs)
-    return compare(args.a, args.b)
+    return compare(args.a, args.b, args.data_only)
 
 
 if __name__ == "__main__":
