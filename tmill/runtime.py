@@ -81,7 +81,7 @@ def _short_source_info(ti) -> None:
     Taichi builds every kernel from its Python AST on first use in a process, even when the
     compiled kernel then comes from its offline cache, and for every statement and expression
     it formats a caret-underlined copy of the source line with ``textwrap`` — for error messages
-    that are almost never shown. That was 40 % of tmill's warm start-up (1.0 of 2.5 s). The
+    that are almost never shown: a large part of tmill's warm start-up (docs/model.md). The
     snippet keeps the file, line and function; set ``TMILL_TAICHI_SOURCE_INFO=full`` to get
     Taichi's full snippets back (when editing kernels). Only for the pinned Taichi version.
     """

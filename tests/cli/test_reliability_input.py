@@ -1,4 +1,4 @@
-"""Issue 8: bad input anywhere gives a valid scene or exit code 2 with one line naming the key path.
+"""Bad input anywhere gives a valid scene or exit code 2 with one line naming the key path.
 
 Hypothesis mutates the (resolved) small-mill scene and the speed study: wrong types, missing and
 unknown keys, zero/negative sizes, NaN/inf, huge counts, uninsertable fills, malformed TOML and

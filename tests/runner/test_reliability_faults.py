@@ -1,4 +1,4 @@
-"""Issue 8: faults and interruptions lose nothing.
+"""Faults and interruptions lose nothing.
 
 SIGKILL at random moments (the file opens, holds a consistent prefix of the uninterrupted run, and
 ``--resume`` completes it bitwise identically), SIGINT (exit 130, resume hint, checkpoint), a file
