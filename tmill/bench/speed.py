@@ -117,8 +117,7 @@ def run_bench(n: int, steps: int = 2000, repeats: int = 5, arch: str = "cpu",
     rebuilds = max(sim.rebuilds - r0, 1)
     field_mb = sim.memory_bytes() / 1e6
     # The work per grain depends on the state as much as on N: the number of contacts per grain
-    # and the rebuild interval say how hard a state is (on 2026-12-15 the N = 10⁵ drum had 2.2
-    # times as many contacts per grain as N = 800 and was rebuilt 7 times as often).
+    # and the rebuild interval say how hard a state is (README, Performance).
     contacts = len(sim.contacts()) / n
     sim.close()
     med = statistics.median(times)

@@ -39,10 +39,8 @@ class State:
         self.order = order
         # Layout: Taichi lays the fields out in the order they are placed. The 0-d counters
         # and accumulators come first, then what every step touches (per-grain state, the
-        # Verlet list), then what list builds and frames touch, the capacity arrays last. With
-        # the scalars last, behind ~1.5 MB of capacity arrays, a step cost 12 % more at N = 800
-        # and 9 % more at 12 800; the generated code is the same but for constant offsets, so
-        # this is a memory-system effect, measured rather than derived (docs/model.md).
+        # Verlet list), then what list builds and frames touch, the capacity arrays last: a
+        # memory-system effect, measured rather than derived (docs/model.md, field layout).
         self._place_scalars(fb)
         # Grain-major: a grain's Nordsieck values are contiguous (the pair loop reads a
         # partner's position and velocity together).
