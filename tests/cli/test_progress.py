@@ -1,5 +1,6 @@
 """Progress bars and status messages: silent when stderr is not a terminal, a tqdm bar over the
-whole schedule when forced, ``-q`` silences; the sweep's per-run lines."""
+whole schedule when forced, ``-q`` silences; the sweep's per-run lines; ``tmill paper``'s runs
+in parallel give the serial runs' files, bit for bit."""
 
 from __future__ import annotations
 
@@ -8,7 +9,7 @@ import sys
 
 import pytest
 
-from helpers import SCENES
+from helpers import SCENES, assert_same_datasets
 from tmill import progress
 from tmill.cli import main
 
@@ -183,3 +184,29 @@ def test_sweep_shows_a_line_per_running_run(monkeypatch, capsys, restore_logging
     assert "st:" in err and "2 running, 0 failed" in err, err
     assert "tmill sweep: [1/2] complete  a-1  cascading" in err, err
     assert "b-2" not in err.replace("a-1", "")  # no bar before its first step report
+
+
+# ---------------------------------------------------------------------------------------------
+# tmill paper: parallel runs are the serial runs, bit for bit
+# ---------------------------------------------------------------------------------------------
+
+
+@pytest.mark.cli
+def test_paper_runs_in_parallel_write_the_serial_files(tmp_path, restore_logging):
+    from tmill.reproduce.paper import PAPER_SCENES, _Pipeline
+
+    scenes = []
+    for name, omega in zip(PAPER_SCENES, (2.0, 10.0, 19.0), strict=True):
+        p = tmp_path / name
+        p.write_text(f'extends = "{SMALL}"\nname = "{p.stem}"\n[mill]\nomega = {omega}\n')
+        scenes.append(p)
+    paths = {}
+    for jobs in (1, 2):
+        out = tmp_path / f"jobs{jobs}"
+        (out / "runs").mkdir(parents=True)
+        job = _Pipeline(out, {"run.measure_time": 0.01}, reuse=False, overwrite=False,
+                        threads=1, progress=False, say=lambda m: None, jobs=jobs)
+        paths[jobs] = job.run_scenes(scenes)
+        assert all(f"run {s.stem}" in job.timings for s in scenes)
+    for serial, parallel in zip(paths[1], paths[2], strict=True):
+        assert_same_datasets(serial, parallel)

@@ -1,5 +1,8 @@
 """``tmill paper [--out DIR] [--quick]``: run the paper's three regimes, analyse them, draw every
-figure, render snapshots and write report.md (each claim of the paper: holds / does not hold)."""
+figure, render snapshots and write report.md (each claim of the paper: holds / does not hold).
+
+The three runs go in parallel (``--jobs``), a progress bar each on a terminal; status messages
+through the ``tmill`` logger (``-q`` / ``-v``)."""
 
 from __future__ import annotations
 
@@ -25,6 +28,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--threads", type=int, default=None, help="CPU threads for Taichi")
     p.add_argument("--scenes", metavar="DIR", default=None,
                    help="directory holding the paper scenes (default ./scenes)")
+    p.add_argument("--jobs", type=int, default=None, metavar="N",
+                   help="simulations at a time, each in its own process (default: one per core, "
+                   "at most 3); the run files are the same for every N")
     p.set_defaults(func=main)
 
 
@@ -34,7 +40,7 @@ def main(args: argparse.Namespace) -> int:
     report = run_paper(
         out=args.out, quick=args.quick, overwrite=args.overwrite, reuse=args.reuse,
         threads=args.threads, render=not args.no_render, scenes_dir=args.scenes,
-        progress=None,
+        progress=None, jobs=args.jobs,
     )
     print(report.read_text())
     return 0

@@ -12,20 +12,25 @@ first run); everything else here is numpy, h5py and matplotlib.
 from __future__ import annotations
 
 import logging
+import multiprocessing
 import os
+import signal
+import threading
 import time
 from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from tmill.errors import OutputError, TmillError
 from tmill.paths import shipped_scenes_dir
+from tmill.progress import RunBar
 from tmill.reproduce.claims import Claim, evaluate_claims
 from tmill.reproduce.report import write_report
 
-__all__ = ["PAPER_SCENES", "QUICK_OVERRIDES", "Claim", "evaluate_claims", "render_snapshots",
-           "run_paper", "write_report"]
+__all__ = ["PAPER_SCENES", "QUICK_OVERRIDES", "Claim", "default_jobs", "evaluate_claims",
+           "render_snapshots", "run_paper", "write_report"]
 
 log = logging.getLogger("tmill.paper")
 
@@ -54,6 +59,19 @@ def default_scenes_dir() -> Path:
 
 def _say(msg: str) -> None:
     log.info("%s", msg)
+
+
+def _cores() -> int:
+    """The cores this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on every platform
+        return os.cpu_count() or 1
+
+
+def default_jobs() -> int:
+    """Simulations at a time by default: one per core, at most one per regime."""
+    return max(1, min(_cores(), len(PAPER_SCENES)))
 
 
 def render_snapshots(runs: Sequence[Path], out: Path, size: int = 800) -> list[Path]:
@@ -115,6 +133,83 @@ def _reusable(run_path: Path) -> bool:
         return not rf.truncated
 
 
+@dataclass(frozen=True)
+class _Job:
+    """A scene to run: its index in the paper's order, its file, its run file, the scene."""
+
+    k: int
+    scene_path: Path
+    run_path: Path
+    scene: Any
+
+
+def runner_execute(scene: Any, run_path: Path, **kwargs: Any) -> None:
+    """:func:`tmill.runner.execute` into ``run_path``, replacing it (imported on first use:
+    the engine starts Taichi)."""
+    from tmill import runner
+
+    runner.execute(scene, run_path, overwrite=True, **kwargs)
+
+
+#: A child's end of the progress queue (set by :func:`_child_init`).
+_QUEUE: Any = None
+#: Seconds between two progress messages of a child.
+_CHILD_INTERVAL = 0.25
+
+
+def _child_init(queue: Any) -> None:
+    """In each spawned child: keep the queue; ignore Ctrl-C while idle (the runner takes it
+    while a run is going: checkpoint, then stop); only the parent decides to stop."""
+    global _QUEUE
+    _QUEUE = queue
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+class _QueueProgress:
+    """A child's :class:`~tmill.progress.RunProgress`: ``(k, step, phase)`` to the parent, at
+    most every ``_CHILD_INTERVAL`` s (and always the first and the last)."""
+
+    def __init__(self, k: int) -> None:
+        self.k = k
+        self._last: float | None = None
+
+    def update(self, step: int, phase: str) -> None:
+        now = time.monotonic()
+        if phase == "done" or self._last is None or now - self._last >= _CHILD_INTERVAL:
+            self._last = now
+            _QUEUE.put((self.k, step, phase))
+
+    def close(self) -> None: ...
+
+
+def _run_child(k: int, scene_path: str, run_path: str, overrides: dict[str, Any],
+               threads: int, report: bool) -> dict[str, Any]:
+    """One run in a child process: ``{"k", "seconds"}``, or ``{"k", "error", "exit_code"}``,
+    or ``{"k", "interrupted"}`` (plain values: tmill's errors do not all unpickle)."""
+    from tmill.scene import load_scene
+
+    t0 = time.perf_counter()
+    try:
+        scene = load_scene(scene_path, overrides=overrides)
+        runner_execute(scene, Path(run_path), progress=_QueueProgress(k) if report else False,
+                       threads=threads)
+    except KeyboardInterrupt as exc:
+        return {"k": k, "interrupted": str(exc)}
+    except TmillError as exc:
+        return {"k": k, "error": str(exc), "exit_code": exc.exit_code}
+    return {"k": k, "seconds": time.perf_counter() - t0}
+
+
+def _feed_bars(queue: Any, bars: dict[int, RunBar]) -> None:
+    """The parent's thread drawing the children's progress, until a None arrives; a finished
+    run's bar is closed at once (its time and rate stay those of the run)."""
+    while (item := queue.get()) is not None:
+        k, step, phase = item
+        bars[k].update(step, phase)
+        if phase == "done":
+            bars[k].close()
+
+
 @dataclass
 class _Pipeline:
     """One ``tmill paper`` invocation: its settings, and the timings (s) and notes it gathers."""
@@ -126,12 +221,17 @@ class _Pipeline:
     threads: int | None
     progress: bool | None
     say: Callable[[str], None]
+    jobs: int = 1
     timings: dict[str, float] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
 
     def run_scenes(self, scenes: Sequence[Path]) -> list[Path]:
-        """Run (or reuse) every scene into ``out``/runs; returns the run files, scene order."""
+        """Run (or reuse) every scene into ``out``/runs, ``jobs`` at a time; returns the run
+        files, scene order."""
+        from tmill.scene import load_scene
+
         run_paths: list[Path] = []
+        todo: list[_Job] = []
         for k, scene_path in enumerate(scenes):
             run_path = self.out / "runs" / f"{scene_path.stem}.h5"
             run_paths.append(run_path)
@@ -142,20 +242,71 @@ class _Pipeline:
             if run_path.exists() and not self.overwrite:
                 raise OutputError(f"{run_path}: already exists; pass --overwrite to run again or "
                                   "--reuse to analyse it")
-            from tmill import runner
-            from tmill.scene import load_scene
-
             scene = load_scene(scene_path, overrides=self.overrides)
-            self.say(f"running {scene.name} ({k + 1}/3): {scene.n} grains, Ω = "
+            self.say(f"running {scene.name} ({k + 1}/{len(scenes)}): {scene.n} grains, Ω = "
                      f"{scene.drum_omega:g} rad/s, {scene.schedule.total_steps} steps")
-            t0 = time.perf_counter()
-            result = runner.execute(scene, run_path, overwrite=True, progress=self.progress,
-                                    threads=self.threads)
-            self.timings[f"run {scene.name}"] = time.perf_counter() - t0
-            got = Path(getattr(result, "path", result))
-            if got != run_path:  # pragma: no cover - the runner writes where it is told
-                run_paths[-1] = got
+            todo.append(_Job(k, scene_path, run_path, scene))
+        if not todo:
+            return run_paths
+        t0 = time.perf_counter()
+        if self.jobs > 1 and len(todo) > 1:
+            for job in todo:  # the report lists the runs in the paper's order, not as they end
+                self.timings[f"run {job.scene.name}"] = float("nan")
+            self._run_parallel(todo, min(self.jobs, len(todo)))
+        else:
+            for job in todo:
+                t1 = time.perf_counter()
+                runner_execute(job.scene, job.run_path, progress=self.progress,
+                               threads=self.threads)
+                self.timings[f"run {job.scene.name}"] = time.perf_counter() - t1
+        if len(todo) > 1:
+            self.timings["runs (wall)"] = time.perf_counter() - t0
         return run_paths
+
+    def _run_parallel(self, todo: Sequence[_Job], jobs: int) -> None:
+        """The runs in ``jobs`` spawned processes (a process that ran Taichi must not fork),
+        each with ``threads`` or an equal share of the cores; a bar per run, fed by the
+        children through a queue. The first failure cancels the runs not yet started."""
+        threads = self.threads or max(1, _cores() // jobs)
+        self.say(f"{len(todo)} runs in {jobs} processes, {threads} Taichi thread"
+                 f"{'s' * (threads != 1)} each")
+        ctx = multiprocessing.get_context("spawn")
+        queue = ctx.Queue()
+        bars = {j.k: RunBar(j.scene.schedule.total_steps, j.scene.dt, j.scene.name,
+                            position=i, show=self.progress, waiting=True)
+                for i, j in enumerate(todo)}
+        feeder = threading.Thread(target=_feed_bars, args=(queue, bars), daemon=True)
+        feeder.start()
+        pool = ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_child_init,
+                                   initargs=(queue,))
+        try:
+            futures = [pool.submit(_run_child, j.k, str(j.scene_path), str(j.run_path),
+                                   self.overrides, threads, bars[j.k].shown) for j in todo]
+            for f in as_completed(futures):
+                self._take(f.result(), todo, pool)
+        except BaseException:
+            pool.shutdown(wait=True, cancel_futures=True)
+            raise
+        finally:
+            pool.shutdown(wait=True)
+            queue.put(None)
+            feeder.join(timeout=5)
+            for bar in bars.values():
+                bar.close()
+
+    def _take(self, outcome: dict[str, Any], todo: Sequence[_Job],
+              pool: ProcessPoolExecutor) -> None:
+        """A child's outcome: its time, or its error raised here (the pending runs cancelled)."""
+        job = next(j for j in todo if j.k == outcome["k"])
+        if "seconds" in outcome:
+            self.timings[f"run {job.scene.name}"] = outcome["seconds"]
+            return
+        if "interrupted" in outcome:
+            raise KeyboardInterrupt(outcome["interrupted"])
+        self.say(f"{job.scene.name} failed; waiting for the runs still going")
+        err = TmillError(outcome["error"])
+        err.exit_code = outcome["exit_code"]
+        raise err
 
     def analyse(self, run_paths: Sequence[Path]) -> tuple[list[Any], list[dict[str, Any]],
                                                            list[Any]]:
@@ -215,19 +366,25 @@ def run_paper(
     progress: bool | None = None,
     overrides: dict[str, Any] | None = None,
     say: Callable[[str], None] = _say,
+    jobs: int | None = None,
 ) -> Path:
     """Run, analyse, draw, render and report; returns the path of ``report.md``.
 
     Run files go to ``out``/runs (``reuse``: analyse existing complete ones instead of running
     again), summaries to ``out``/summaries, figures to ``out``/figures, renderer snapshots to
-    ``out``/snapshots. Existing outputs are refused unless ``overwrite``.
+    ``out``/snapshots. Existing outputs are refused unless ``overwrite``. ``jobs``: simulations
+    at a time, each in a spawned process (default :func:`default_jobs`; 1: in this process);
+    the run files do not depend on it. ``progress``: a bar per run (None: as
+    :func:`tmill.progress.enabled` decides).
     """
+    if jobs is not None and jobs < 1:
+        raise TmillError("--jobs: must be at least 1")
     t_start = time.perf_counter()
     out = Path(out)
     scenes, report = _prepare(out, Path(scenes_dir) if scenes_dir else default_scenes_dir(),
                               overwrite)
     job = _Pipeline(out, {**(QUICK_OVERRIDES if quick else {}), **(overrides or {})}, reuse,
-                    overwrite, threads, progress, say)
+                    overwrite, threads, progress, say, jobs or default_jobs())
     run_paths = job.run_scenes(scenes)
     stats_list, summaries, frames = job.analyse(run_paths)
     # Quick mode writes PNG only: PDFs double the drawing time of a smoke test.
