@@ -1,7 +1,9 @@
 """``tmill sweep STUDY.toml``: run a parameter study on Dask distributed.
 
-    tmill sweep STUDY.toml [--out DIR] [--workers N] [--scheduler ADDRESS] [--threads T]
-                           [--no-plots] [--dry-run] [-q | -v] [--progress | --no-progress]
+    tmill sweep STUDY.toml [--out DIR] [--workers N | --scheduler ADDRESS |
+                           --cluster slurm|pbs [--queue Q] [--cores C] [--memory M]
+                           [--walltime HH:MM:SS] [--jobs J]] [--threads T] [--no-plots]
+                           [--dry-run] [-q | -v] [--progress | --no-progress]
 """
 
 from __future__ import annotations
@@ -10,6 +12,8 @@ import argparse
 import logging
 
 log = logging.getLogger("tmill.sweep")
+#: The batch-queue options, all of which need --cluster.
+CLUSTER_OPTIONS = ("queue", "cores", "memory", "walltime", "jobs")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -33,7 +37,42 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-plots", action="store_true", help="do not draw DIR/plots/")
     p.add_argument("--dry-run", action="store_true",
                    help="list the runs and what a sweep would do with each, run nothing")
+    _cluster_options(p)
     p.set_defaults(func=main)
+
+
+def _cluster_options(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group(
+        "batch-queue clusters", "start the workers as jobs of SLURM or PBS through dask-jobqueue "
+        "(pip install 'tmill[cluster]'); run on the login node, with DIR on a file system the "
+        "nodes share. Options not given come from dask-jobqueue's jobqueue.yaml.")
+    g.add_argument("--cluster", choices=("slurm", "pbs"),
+                   help="submit the workers as jobs of this batch system")
+    g.add_argument("--queue", metavar="Q", help="queue (SLURM partition) of the jobs")
+    g.add_argument("--cores", type=int, metavar="C",
+                   help="cores per job: as many single-threaded worker processes")
+    g.add_argument("--memory", metavar="SIZE", help="memory per job, e.g. 16GB")
+    g.add_argument("--walltime", metavar="HH:MM:SS", help="time limit per job")
+    g.add_argument("--jobs", type=int, metavar="J",
+                   help="jobs to submit (default: one worker per run to do)")
+
+
+def _cluster_spec(args: argparse.Namespace):
+    """The --cluster options as a ClusterSpec (None without --cluster); misuse is one line."""
+    from tmill.errors import TmillError
+    from tmill.studies.dask_runner import ClusterSpec, require_jobqueue
+
+    given = [o for o in CLUSTER_OPTIONS if getattr(args, o) is not None]
+    if not args.cluster:
+        if given:
+            raise TmillError(f"--{given[0]}: sizes a batch-queue cluster; add --cluster slurm "
+                             "or --cluster pbs")
+        return None
+    if args.scheduler or args.workers is not None:
+        raise TmillError("--cluster starts its own workers; drop --scheduler and --workers "
+                         "(size it with --jobs and --cores)")
+    require_jobqueue(args.cluster)  # before the options: reading --memory needs dask
+    return ClusterSpec(args.cluster, **{o: getattr(args, o) for o in CLUSTER_OPTIONS})
 
 
 def main(args: argparse.Namespace) -> int:
@@ -49,6 +88,7 @@ def main(args: argparse.Namespace) -> int:
         raise TmillError("--threads: must be at least 1")
     if args.workers is not None and args.scheduler:
         raise TmillError("--workers sizes the local cluster; drop it with --scheduler")
+    cluster = _cluster_spec(args)
     study = load_study(args.study)
     out = Path(args.out) if args.out else dask_runner.default_out(study)
     if args.dry_run:
@@ -62,7 +102,7 @@ def main(args: argparse.Namespace) -> int:
     try:
         results = dask_runner.run_study(study, out=out, workers=args.workers,
                                         scheduler=args.scheduler, threads=args.threads,
-                                        plots=not args.no_plots, progress=None)
+                                        plots=not args.no_plots, progress=None, cluster=cluster)
     except dask_runner.StudyInterrupted as exc:
         log.warning("%s", exc)
         return 130

@@ -10,8 +10,9 @@ Layout of a study's output folder ``DIR``::
 
 By default the runs execute on a ``distributed.LocalCluster`` of worker *processes* (one thread
 each, started with the spawn method: a process that ran Taichi must never fork); with
-``scheduler=ADDRESS`` on any existing Dask cluster (``DIR`` must then be on a file system the
-workers share, and tmill must be installed on them). Each task (:func:`tmill.studies.worker.
+``scheduler=ADDRESS`` on any existing Dask cluster, with ``cluster=ClusterSpec("slurm", ...)`` on
+batch jobs it submits through dask-jobqueue (``DIR`` must then be on a file system the workers
+share, and tmill must be installed on them). Each task (:func:`tmill.studies.worker.
 run_task`) starts Taichi inside its worker on first use, writes its own run file, analyses it and
 returns only its path and summary dict; the rows and ``results.csv`` are
 :mod:`tmill.studies.results`, the printed progress :mod:`tmill.studies.progress`.
@@ -27,11 +28,15 @@ from __future__ import annotations
 import contextlib
 import json
 import logging
+import math
 import os
+import re
+import shutil
 import threading
 import time
 import uuid
 from collections.abc import Iterator
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -42,7 +47,8 @@ from tmill.studies.results import StudyResults, base_row, columns, fill_row, wri
 from tmill.studies.study import RunSpec, Study, load_study
 from tmill.studies.worker import ANALYSIS_VERSION, PROGRESS_TOPIC, one_line, run_task
 
-__all__ = ["StudyInterrupted", "connect", "default_out", "plan_run", "run_study"]
+__all__ = ["ClusterSpec", "StudyInterrupted", "connect", "default_out", "job_cluster", "plan_run",
+           "run_study"]
 
 #: Seconds between two looks at the running tasks (client side).
 POLL_INTERVAL = 0.25
@@ -139,11 +145,112 @@ def _scheduler_client(distributed: Any, scheduler: str) -> Iterator[tuple[Any, s
         c.close()
 
 
+#: dask-jobqueue's cluster class for each ``--cluster`` choice.
+JOB_CLUSTERS = {"slurm": "SLURMCluster", "pbs": "PBSCluster"}
+_WALLTIME = re.compile(r"^(\d+-)?\d+(:\d\d){0,2}$")
+
+
+@dataclass(frozen=True)
+class ClusterSpec:
+    """A batch-queue cluster for a sweep (dask-jobqueue). ``kind``: slurm or pbs; per job
+    ``cores`` single-threaded worker processes sharing ``memory`` (e.g. "16GB") for ``walltime``
+    ("HH:MM:SS"); ``queue``: the queue (partition); ``jobs``: how many (None: enough for one
+    worker per run to do). What is None comes from dask-jobqueue's configuration."""
+
+    kind: str
+    queue: str | None = None
+    cores: int | None = None
+    memory: str | None = None
+    walltime: str | None = None
+    jobs: int | None = None
+
+    def __post_init__(self) -> None:
+        if self.kind not in JOB_CLUSTERS:
+            raise TmillError(f"--cluster: unknown kind {self.kind!r}; choose "
+                             f"{' or '.join(JOB_CLUSTERS)}")
+        for name in ("cores", "jobs"):
+            value = getattr(self, name)
+            if value is not None and value < 1:
+                raise TmillError(f"--{name}: must be at least 1")
+        if self.walltime is not None and not _WALLTIME.match(self.walltime):
+            raise TmillError(f"--walltime: {self.walltime!r} is not a duration; give HH:MM:SS, "
+                             "e.g. 04:00:00")
+        if self.memory is not None:
+            from dask.utils import parse_bytes
+
+            try:
+                parse_bytes(self.memory)
+            except (ValueError, TypeError):
+                raise TmillError(f"--memory: {self.memory!r} is not a size; give e.g. 16GB"
+                                 ) from None
+
+    def job_count(self, workers: int) -> int:
+        """Jobs to submit for ``workers`` worker processes (``jobs`` if given)."""
+        return self.jobs or max(1, math.ceil(workers / (self.cores or 1)))
+
+
+def require_jobqueue(kind: str) -> Any:
+    """The dask_jobqueue module, or the one-line error saying how to install it."""
+    try:
+        import dask_jobqueue
+    except ImportError:
+        raise TmillError(f"--cluster {kind}: dask-jobqueue is not installed; pip install "
+                         "'tmill[cluster]' (or 'dask-jobqueue>=0.8')") from None
+    return dask_jobqueue
+
+
+def job_cluster(spec: ClusterSpec, name: str = "tmill") -> Any:
+    """A dask-jobqueue cluster for ``spec`` with no job submitted yet (``job_script()`` shows
+    the script each job runs; :func:`connect` submits them). Its scheduler runs here."""
+    jq = require_jobqueue(spec.kind)
+    configure_dask()
+    kwargs: dict[str, Any] = {k: v for k, v in (("queue", spec.queue), ("cores", spec.cores),
+                              ("memory", spec.memory), ("walltime", spec.walltime))
+                              if v is not None}
+    if spec.cores:
+        # One single-threaded worker per core: Taichi runs one simulation per process.
+        kwargs["processes"] = spec.cores
+    try:
+        return getattr(jq, JOB_CLUSTERS[spec.kind])(
+            job_name=name, silence_logs="error", scheduler_options={"dashboard_address": None},
+            **kwargs)
+    except ValueError as exc:
+        raise TmillError(f"--cluster {spec.kind}: {one_line(exc)}; give --cores and --memory "
+                         "(or set them in dask-jobqueue's jobqueue.yaml)") from None
+
+
 @contextlib.contextmanager
-def connect(workers: int, scheduler: str | None = None,
-            client: Any = None) -> Iterator[tuple[Any, str]]:
+def _job_client(distributed: Any, spec: ClusterSpec, workers: int) -> Iterator[tuple[Any, str]]:
+    """A client of a new dask-jobqueue cluster scaled to ``spec.job_count(workers)`` jobs."""
+    cluster = job_cluster(spec)
+    try:
+        submit = cluster.job_cls.submit_command
+        if not shutil.which(submit):
+            raise TmillError(f"--cluster {spec.kind}: {submit} not found on this machine; run "
+                             "tmill sweep on the cluster's login node (or use --scheduler)")
+        jobs = spec.job_count(workers)
+        cluster.scale(jobs=jobs)
+        c = distributed.Client(cluster)
+    except BaseException:
+        cluster.close()
+        raise
+    queue = f" in queue {spec.queue}" if spec.queue else ""
+    try:
+        yield c, (f"{jobs} {spec.kind} job{'s' * (jobs != 1)}{queue} (they start as the queue "
+                  "lets them)")
+    finally:
+        with contextlib.suppress(Exception):
+            c.close(timeout=10)
+        with contextlib.suppress(Exception):
+            cluster.close(timeout=10)
+
+
+@contextlib.contextmanager
+def connect(workers: int, scheduler: str | None = None, client: Any = None,
+            cluster: ClusterSpec | None = None) -> Iterator[tuple[Any, str]]:
     """Yield ``(client, description)``: the given client, a client of the scheduler at
-    ``scheduler``, or a new LocalCluster of ``workers`` spawned processes, one thread each."""
+    ``scheduler``, of a new batch-queue ``cluster`` sized for ``workers`` workers, or of a new
+    LocalCluster of ``workers`` spawned processes, one thread each."""
     if client is not None:
         yield client, "the given Dask client"
         return
@@ -157,17 +264,21 @@ def connect(workers: int, scheduler: str | None = None,
         with _scheduler_client(distributed, scheduler) as pair:
             yield pair
         return
-    cluster = distributed.LocalCluster(
+    if cluster is not None:
+        with _job_client(distributed, cluster, workers) as pair:
+            yield pair
+        return
+    local = distributed.LocalCluster(
         n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
         silence_logs=logging.ERROR, preload=["tmill.studies.dask_runner"])
-    c = distributed.Client(cluster)
+    c = distributed.Client(local)
     try:
         yield c, f"a local Dask cluster of {workers} worker process{'es' * (workers != 1)}"
     finally:
         with contextlib.suppress(Exception):
             c.close(timeout=10)
         with contextlib.suppress(Exception):
-            cluster.close(timeout=10)
+            local.close(timeout=10)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -258,13 +369,14 @@ def _submit(c: Any, tasks: list[dict[str, Any]]) -> dict[Any, dict[str, Any]]:
             for t in sorted(tasks, key=lambda t: -rank.get(t["action"], 0))}
 
 
-def _execute(sweep: _Sweep, n: int, scheduler: str | None, client: Any) -> None:
+def _execute(sweep: _Sweep, n: int, scheduler: str | None, client: Any,
+             cluster: ClusterSpec | None = None) -> None:
     """Run the sweep's tasks on ``n`` workers (or the given cluster) until all are done;
     Ctrl-C marks the unfinished ones interrupted and raises :class:`StudyInterrupted`."""
     report, total = sweep.report, len(sweep.study.runs)
     done = total - len(sweep.tasks)
     live = Live({t["id"] for t in sweep.tasks})
-    with connect(n, scheduler, client) as (c, where):
+    with connect(n, scheduler, client, cluster) as (c, where):
         report.message(f"running {len(sweep.tasks)} run{'s' * (len(sweep.tasks) != 1)} on "
                        f"{where}")
         with contextlib.suppress(Exception):
@@ -321,20 +433,25 @@ def run_study(
     arch: str = "cpu",
     plots: bool = True,
     progress: bool | None | ConsoleProgress = None,
+    cluster: ClusterSpec | None = None,
 ) -> StudyResults:
     """Run a study (a study file, a dict or a :class:`Study`) into ``out`` (default
     ``sweeps/<name>``) and return its :class:`StudyResults`.
 
     ``workers``: processes of the local cluster (default: as many as there are runs to do, at most
-    the CPU count); ``scheduler``: the address of an existing Dask scheduler instead; ``client``:
-    an existing ``distributed.Client`` instead of either. ``threads``: Taichi CPU threads per run
-    (default 1, one core per worker). ``progress``: a line per finished run (the ``tmill.sweep``
-    logger, INFO) and bars per running run where :func:`tmill.progress.enabled` says so (None:
-    decided there; False: nothing; a :class:`ConsoleProgress` of one's own). Ctrl-C raises
+    the CPU count); ``scheduler``: the address of an existing Dask scheduler instead; ``cluster``:
+    a batch-queue cluster (SLURM, PBS) started for this sweep instead; ``client``: an existing
+    ``distributed.Client`` instead of any. ``threads``: Taichi CPU threads per run (default 1,
+    one core per worker). ``progress``: a line per finished run (the ``tmill.sweep`` logger,
+    INFO) and bars per running run where :func:`tmill.progress.enabled` says so (None: decided
+    there; False: nothing; a :class:`ConsoleProgress` of one's own). Ctrl-C raises
     :class:`StudyInterrupted` after writing results.csv.
     """
     if workers is not None and workers < 1:
         raise TmillError("--workers: must be at least 1")
+    if cluster is not None and (scheduler or workers is not None):
+        raise TmillError("--cluster starts its own workers; drop --scheduler and --workers "
+                         "(size it with --jobs and --cores)")
     if not isinstance(study, Study):
         study = load_study(study)
     out = _prepare_out(study, out)
@@ -346,7 +463,8 @@ def run_study(
     report.message(f"study {study.name}: {total} runs, {total - todo} complete, {todo} to do "
                    f"→ {out}")
     if sweep.tasks:
-        _execute(sweep, min(workers or os.cpu_count() or 1, todo), scheduler, client)
+        n = todo if cluster is not None else min(workers or os.cpu_count() or 1, todo)
+        _execute(sweep, n, scheduler, client, cluster)
     results = sweep.results
     results.rows = sweep.ordered()
     if plots and results.complete:
