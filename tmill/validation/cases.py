@@ -11,7 +11,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from tmill.scene import SECTIONS, Scene, load_scene, masses
+from tmill.scene import SECTIONS, ContactSection, Scene, load_scene, masses
+from tmill.scene.model import section_from
 from tmill.schema import validate_section
 from tmill.validation.exact import HeadOn
 
@@ -19,6 +20,11 @@ if TYPE_CHECKING:  # imports Taichi; the cases import it only when they run
     from tmill.engine.simulation import Simulation
 
 _NO_RUN = {"settle_time": 0.0, "spinup_time": 0.0, "measure_time": 0.0}
+
+
+def contact_section(contact: dict) -> ContactSection:
+    """The typed ``[contact]`` section of a case's contact overrides (defaults filled in)."""
+    return section_from("contact", validate_section(SECTIONS["contact"], contact, "contact"))
 
 
 def _scene(grains: dict[str, Any], dt: float, scheme: str, c0: float, contact: dict[str, Any],
@@ -65,11 +71,11 @@ def head_on(radii: tuple[float, float] = (0.05, 0.05), v0: float = 10.0, dt: flo
     from tmill.engine.simulation import Simulation
 
     contact = {"clamp_normal": clamp, "mu": 0.0, **(contact or {})}
-    c = validate_section(SECTIONS["contact"], contact, "contact")
+    c = contact_section(contact)
     r1, r2 = radii
     m, _ = masses(np.array([r1, r2]), density, "disc")
     meff = m[0] * m[1] / (m[0] + m[1])
-    exact = HeadOn(c["stiffness"], c["gamma_n"], meff, v0)
+    exact = HeadOn(c.stiffness, c.gamma_n, meff, v0)
     tc = exact.contact_time(clamp)
     dt = dt if dt is not None else exact.contact_time() / steps_per_contact
     gap = 3.37 * v0 * dt
@@ -88,7 +94,7 @@ def head_on(radii: tuple[float, float] = (0.05, 0.05), v0: float = 10.0, dt: flo
         vn = v[0, 0] - v[1, 0]  # (v_i − v_j)·n with n from 2 to 1 = −x̂ … sign folded below
         overlaps.append(xi)
         # Force expression Yξ − m_eff γ_N v_n with v_n = −dξ/dt: approaching means v_n < 0.
-        signal.append(c["stiffness"] * xi - meff * c["gamma_n"] * (-vn) if clamp else xi)
+        signal.append(c.stiffness * xi - meff * c.gamma_n * (-vn) if clamp else xi)
     ov = np.array(overlaps)
     sig = np.array(signal)
     t = dt * (1 + np.arange(n_total))
@@ -127,8 +133,8 @@ def oblique(g_n: float, g_t: float, wall: bool, radius: float = 0.08, dt: float 
     contact = {"clamp_normal": clamp, **(contact or {})}
     m, inertia = masses(np.array([radius]), 2.5, "disc")
     meff = float(m[0]) if wall else 0.5 * float(m[0])
-    probe = HeadOn(8e6 if "stiffness" not in contact else contact["stiffness"],
-                   contact.get("gamma_n", 800.0), meff, g_n)
+    c = contact_section(contact)
+    probe = HeadOn(c.stiffness, c.gamma_n, meff, g_n)
     dt = dt if dt is not None else probe.contact_time() / steps_per_contact
     gap = 3.37 * g_n * dt
     if wall:
@@ -421,8 +427,8 @@ def impacts(items: list[Impact], dt: float, scheme: str = "gear5", c0: float = 0
     from tmill.engine.simulation import Simulation
 
     contact = {"clamp_normal": clamp, **(contact or {})}
-    c = validate_section(SECTIONS["contact"], contact, "contact")
-    stiffness, gamma_n = c["stiffness"], c["gamma_n"]
+    c = contact_section(contact)
+    stiffness, gamma_n = c.stiffness, c.gamma_n
     lay = _layout(items, dt, density, stiffness, gamma_n)
     walls = [{"point": [0.0, 0.0], "normal": [0.0, 1.0]}] if any(
         it.kind == "wall" for it in items) else None
