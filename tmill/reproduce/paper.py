@@ -151,29 +151,40 @@ def runner_execute(scene: Any, run_path: Path, **kwargs: Any) -> None:
     runner.execute(scene, run_path, overwrite=True, **kwargs)
 
 
-#: A child's end of the progress queue (set by :func:`_child_init`).
+#: A child's end of the progress queue and the parent's stop flag (set by :func:`_child_init`).
 _QUEUE: Any = None
+_STOP: Any = None
 #: Seconds between two progress messages of a child.
 _CHILD_INTERVAL = 0.25
 
 
-def _child_init(queue: Any) -> None:
-    """In each spawned child: keep the queue; ignore Ctrl-C while idle (the runner takes it
-    while a run is going: checkpoint, then stop); only the parent decides to stop."""
-    global _QUEUE
-    _QUEUE = queue
+def _child_init(queue: Any, stop: Any) -> None:
+    """In each spawned child: keep the queue and the stop flag; ignore Ctrl-C while idle (the
+    runner takes it while a run is going: checkpoint, then stop)."""
+    global _QUEUE, _STOP
+    _QUEUE, _STOP = queue, stop
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 class _QueueProgress:
     """A child's :class:`~tmill.progress.RunProgress`: ``(k, step, phase)`` to the parent, at
-    most every ``_CHILD_INTERVAL`` s (and always the first and the last)."""
+    most every ``_CHILD_INTERVAL`` s (and always the first and the last), if ``report``. Once
+    the parent set the stop flag (Ctrl-C, or another run failed) it stops the run as Ctrl-C
+    does: a run the pool had queued started after the Ctrl-C and never saw it."""
 
-    def __init__(self, k: int) -> None:
-        self.k = k
+    def __init__(self, k: int, report: bool) -> None:
+        self.k, self.report = k, report
         self._last: float | None = None
+        self._first = True
 
     def update(self, step: int, phase: str) -> None:
+        # Only between kernel calls (not the runner's first and last report, outside its loop):
+        # there the runner turns KeyboardInterrupt into a checkpoint.
+        inside, self._first = not self._first and phase != "done", False
+        if inside and _STOP.is_set():
+            raise KeyboardInterrupt
+        if not self.report:
+            return
         now = time.monotonic()
         if phase == "done" or self._last is None or now - self._last >= _CHILD_INTERVAL:
             self._last = now
@@ -189,9 +200,11 @@ def _run_child(k: int, scene_path: str, run_path: str, overrides: dict[str, Any]
     from tmill.scene import load_scene
 
     t0 = time.perf_counter()
+    if _STOP.is_set():
+        return {"k": k, "interrupted": "stopped before it started"}
     try:
         scene = load_scene(scene_path, overrides=overrides)
-        runner_execute(scene, Path(run_path), progress=_QueueProgress(k) if report else False,
+        runner_execute(scene, Path(run_path), progress=_QueueProgress(k, report),
                        threads=threads)
     except KeyboardInterrupt as exc:
         return {"k": k, "interrupted": str(exc)}
@@ -266,25 +279,27 @@ class _Pipeline:
     def _run_parallel(self, todo: Sequence[_Job], jobs: int) -> None:
         """The runs in ``jobs`` spawned processes (a process that ran Taichi must not fork),
         each with ``threads`` or an equal share of the cores; a bar per run, fed by the
-        children through a queue. The first failure cancels the runs not yet started."""
+        children through a queue. Ctrl-C or a failing run stops the others (each running one
+        with a checkpoint, as Ctrl-C leaves a serial run)."""
         threads = self.threads or max(1, _cores() // jobs)
         self.say(f"{len(todo)} runs in {jobs} processes, {threads} Taichi thread"
                  f"{'s' * (threads != 1)} each")
         ctx = multiprocessing.get_context("spawn")
-        queue = ctx.Queue()
+        queue, stop = ctx.Queue(), ctx.Event()
         bars = {j.k: RunBar(j.scene.schedule.total_steps, j.scene.dt, j.scene.name,
                             position=i, show=self.progress, waiting=True)
                 for i, j in enumerate(todo)}
         feeder = threading.Thread(target=_feed_bars, args=(queue, bars), daemon=True)
         feeder.start()
         pool = ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_child_init,
-                                   initargs=(queue,))
+                                   initargs=(queue, stop))
         try:
             futures = [pool.submit(_run_child, j.k, str(j.scene_path), str(j.run_path),
                                    self.overrides, threads, bars[j.k].shown) for j in todo]
             for f in as_completed(futures):
                 self._take(f.result(), todo, pool)
         except BaseException:
+            stop.set()  # the running runs stop (with a checkpoint), the queued ones at once
             pool.shutdown(wait=True, cancel_futures=True)
             raise
         finally:
@@ -303,7 +318,7 @@ class _Pipeline:
             return
         if "interrupted" in outcome:
             raise KeyboardInterrupt(outcome["interrupted"])
-        self.say(f"{job.scene.name} failed; waiting for the runs still going")
+        self.say(f"{job.scene.name} failed; stopping the other runs")
         err = TmillError(outcome["error"])
         err.exit_code = outcome["exit_code"]
         raise err
