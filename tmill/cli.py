@@ -33,7 +33,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 #: Sub-commands that also take the output options after their name (``tmill run -q ...``).
-OUTPUT_COMMANDS = ("run", "paper", "sweep")
+OUTPUT_COMMANDS = ("run", "paper", "sweep", "accuracy")
 
 
 def _add_output_options(p: argparse.ArgumentParser, sub: bool) -> None:

@@ -1,6 +1,7 @@
 """Progress bars and status messages: silent when stderr is not a terminal, a tqdm bar over the
 whole schedule when forced, ``-q`` silences; the sweep's per-run lines; ``tmill paper``'s runs
-in parallel give the serial runs' files, bit for bit."""
+in parallel give the serial runs' files, bit for bit, and ``tmill accuracy``'s drum runs in
+parallel the serial results."""
 
 from __future__ import annotations
 
@@ -187,7 +188,7 @@ def test_sweep_shows_a_line_per_running_run(monkeypatch, capsys, restore_logging
 
 
 # ---------------------------------------------------------------------------------------------
-# tmill paper: parallel runs are the serial runs, bit for bit
+# tmill paper and tmill accuracy: parallel runs are the serial runs
 # ---------------------------------------------------------------------------------------------
 
 
@@ -210,3 +211,27 @@ def test_paper_runs_in_parallel_write_the_serial_files(tmp_path, restore_logging
         assert all(f"run {s.stem}" in job.timings for s in scenes)
     for serial, parallel in zip(paths[1], paths[2], strict=True):
         assert_same_datasets(serial, parallel)
+
+
+@pytest.mark.cli
+def test_accuracy_drum_runs_in_parallel_are_the_serial_ones(tmp_path):
+    import json
+    from dataclasses import asdict, replace
+
+    from tmill.bench.accuracy import study
+    from tmill.bench.accuracy.plan import quick_plan, smallest_pair_contact_time
+    from tmill.bench.accuracy.results import Results
+
+    plan = replace(quick_plan(), tc=smallest_pair_contact_time())
+    prep = study.prepare_drum(plan, lambda m: None)
+    got = {}
+    for jobs in (1, 2):
+        out = tmp_path / f"jobs{jobs}"
+        out.mkdir()
+        p = study._Progress(out, Results(study._meta("", True, plan.tc), plan), lambda m: None,
+                            0.0)
+        study._drum(p, plan, prep, jobs)
+        # Everything but the timings, in the plan's order.
+        got[jobs] = [json.dumps(asdict(replace(r, wall_s=0.0, us_per_step_run=0.0)))
+                     for r in p.results.drum.runs]
+    assert len(got[1]) == 3 and got[1] == got[2]

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import argparse
 import shlex
-import sys
 from pathlib import Path
 
 
@@ -25,6 +24,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="a small smoke version of every part (< 60 s); no recommendation")
     p.add_argument("--replot", action="store_true",
                    help="only rewrite accuracy.md and the plots from DIR/results.json")
+    p.add_argument("--jobs", type=int, default=None, metavar="N",
+                   help="drum runs at a time, each in its own process, after the cost was timed "
+                   "alone (default: one per core for the full study; 1 with --quick, whose "
+                   "drum runs' timings are its cost)")
     p.set_defaults(func=main)
 
 
@@ -33,6 +36,8 @@ def main(args: argparse.Namespace) -> int:
 
     from tmill.errors import OutputError, TmillError
 
+    if args.jobs is not None and args.jobs < 1:
+        raise TmillError("--jobs: must be at least 1")
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise OutputError(f"{out}: exists and is not a directory; choose another --out")
@@ -58,8 +63,8 @@ def main(args: argparse.Namespace) -> int:
         print(f"wrote {path}")
         return 0
     command = ("tmill accuracy" + (" --quick" if args.quick else "")
+               + (f" --jobs {args.jobs}" if args.jobs else "")
                + f" --out {shlex.quote(str(out))}")
-    accuracy.run_study(out, quick=args.quick, command=command,
-                       log=lambda m: print(m, file=sys.stderr, flush=True))
+    accuracy.run_study(out, quick=args.quick, command=command, jobs=args.jobs)
     print(f"wrote {out / 'accuracy.md'}")
     return 0

@@ -142,8 +142,10 @@ class _Timed:
     cpus: list[float] = field(default_factory=list)
 
 
-def time_drum_all(plan: Plan, prep: Prepared, log: Log) -> dict[str, dict[str, TimedCost]]:
-    """Cost of the drum at every (scheme, dt) of the plan, keyed by scheme and dt key.
+def time_drum_all(plan: Plan, prep: Prepared, log: Log,
+                  tick: Callable[[], object] | None = None) -> dict[str, dict[str, TimedCost]]:
+    """Cost of the drum at every (scheme, dt) of the plan, keyed by scheme and dt key;
+    ``tick()`` after each configuration is warmed and after each timing round (a bar).
 
     All simulations are built and warmed first, then timed round-robin, one segment each per
     round: other jobs on a shared machine come in bursts, and interleaving spreads a burst over
@@ -160,6 +162,8 @@ def time_drum_all(plan: Plan, prep: Prepared, log: Log) -> dict[str, dict[str, T
             n = max(3000, int(round(plan.timing_span / dt)))
             sim.run(steps=500)  # warm-up: compiles, touches the caches
             timed[(s.key, dt)] = _Timed(sim, n, sim.rebuilds)
+            if tick is not None:
+                tick()
         log(f"cost: {s.label} compiled and warmed at {len(plan.dts)} time steps")
     for k in range(plan.timing_repeats):
         for t in timed.values():
@@ -167,6 +171,8 @@ def time_drum_all(plan: Plan, prep: Prepared, log: Log) -> dict[str, dict[str, T
             t.sim.run(steps=t.steps)
             t.walls.append(time.perf_counter() - t0)
             t.cpus.append(time.process_time() - c0)
+        if tick is not None:
+            tick()
         log(f"cost: timing round {k + 1}/{plan.timing_repeats} done")
     out: dict[str, dict[str, TimedCost]] = {}
     for (key, dt), t in timed.items():

@@ -1,19 +1,27 @@
 """Running the whole study: each part in turn, results.json rewritten after each, then the report.
 
-Log lines go to ``log`` (stderr by default), stamped with the seconds since the start.
+Log lines go to ``log`` (the ``tmill.accuracy`` logger by default), stamped with the seconds
+since the start; each part has a progress bar (:func:`tmill.progress.new_bar`). The drum runs,
+independent of each other, go ``jobs`` at a time in spawned processes once the cost has been
+timed alone (a process that ran Taichi must not fork).
 """
 
 from __future__ import annotations
 
+import logging
+import multiprocessing
 import os
 import platform
+import signal
 import subprocess
 import sys
 import tempfile
 import time
 from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Any
 
 from tmill.bench.accuracy.cases import gas_drift, impact_errors, incline_errors, reference_for
 from tmill.bench.accuracy.drum import Prepared, drum_run, drum_scene, prepare_drum, time_drum_all
@@ -41,6 +49,9 @@ from tmill.bench.accuracy.results import (
     RunCost,
     write_results,
 )
+from tmill.progress import new_bar
+
+log_ = logging.getLogger("tmill.accuracy")
 
 
 def _git_commit() -> str:
@@ -84,7 +95,12 @@ class _Progress:
 
 
 def _cost(p: _Progress, plan: Plan, prep: Prepared) -> None:
-    cost = time_drum_all(plan, prep, p.stamp)
+    # One tick per warmed configuration and per timing round of them all.
+    bar = new_bar(len(SCHEMES) * len(plan.dts) + plan.timing_repeats, "cost", unit="stage")
+    try:
+        cost = time_drum_all(plan, prep, p.stamp, tick=bar.update)
+    finally:
+        bar.close()
     for s in SCHEMES:
         p.stamp(f"cost {s.label}: " + ", ".join(
             f"{c.us_per_step:.1f}" for c in cost[s.key].values()) + " µs/step")
@@ -95,6 +111,7 @@ def _impacts(p: _Progress, plan: Plan) -> None:
     """Per clamp: the RK4 reference, then every scheme at every dt against it."""
     refs: dict[str, Reference] = {}
     impacts: dict[str, dict[str, dict[str, ImpactErrors]]] = {}
+    bar = new_bar(len(plan.clamps) * len(SCHEMES) * len(plan.dts), "impacts", unit="case")
     for clamp in plan.clamps:
         ck = clamp_key(clamp)
         refs[ck] = reference_for(plan, clamp)
@@ -106,25 +123,29 @@ def _impacts(p: _Progress, plan: Plan) -> None:
             for dt in plan.dts:
                 r = impact_errors(plan, s, dt, clamp, refs[ck])
                 impacts[ck][s.key][dt_key(dt)] = r
+                bar.update()
                 p.stamp(f"impacts {ck} {s.label} dt={dt:.3g}: e_n {r.en_max:.1e}, "
                         f"ε_t {r.et_max:.1e}")
             p.save(reference=refs, impacts=impacts)
+    bar.close()
 
 
 def _side_cases(p: _Progress, plan: Plan) -> None:
     """The incline and the conservative gas for the plan's side schemes."""
     incline: dict[str, dict[str, InclineErrors]] = {}
     drift: dict[str, dict[str, GasDrift]] = {}
-    for s in SCHEMES:
-        if s.key not in plan.side_schemes:
-            continue
+    side = [s for s in SCHEMES if s.key in plan.side_schemes]
+    bar = new_bar(len(side) * len(plan.side_dts), "incline, gas", unit="case")
+    for s in side:
         incline[s.key], drift[s.key] = {}, {}
         for dt in plan.side_dts:
             inc = incline[s.key][dt_key(dt)] = incline_errors(plan, s, dt)
             gas = drift[s.key][dt_key(dt)] = gas_drift(plan, s, dt)
+            bar.update()
             p.stamp(f"incline/gas {s.label} dt={dt:.3g}: {inc.max:.1e}, drift "
                     f"{gas.drift_per_1e5:+.1e}")
         p.save(incline=incline, drift=drift)
+    bar.close()
 
 
 def _drum_jobs(plan: Plan) -> list[tuple[Scheme, float, range]]:
@@ -138,27 +159,115 @@ def _drum_jobs(plan: Plan) -> list[tuple[Scheme, float, range]]:
     return jobs
 
 
-def _drum(p: _Progress, plan: Plan, prep: Prepared) -> None:
-    """Every drum job; seeds of one (scheme, dt) share a simulation (one compile)."""
+def _drum_group(plan: Plan, s: Scheme, dt: float, seeds: range, prep: Prepared,
+                tmp: Path) -> list[DrumRun]:
+    """The drum runs of one (scheme, dt): its seeds share a simulation (one compile)."""
     from tmill.engine.simulation import Simulation
 
-    runs: list[DrumRun] = []
+    sim = None
+    if len(seeds) > 1:
+        fs = max(1, int(round(plan.frame_time / dt)))
+        sim = Simulation(drum_scene(plan, s, dt, fs, plan.drum_frames), track_dissipation=True)
+    try:
+        return [drum_run(plan, s, dt, prep, seed, tmp, sim) for seed in seeds]
+    finally:
+        if sim is not None:
+            sim.close()
+
+
+#: The parent's stop flag in a child (set by :func:`_child_init`).
+_STOP: Any = None
+
+
+def _child_init(stop: Any) -> None:
+    """A spawned child ignores Ctrl-C while idle; :func:`_child_group` takes it while busy."""
+    global _STOP
+    _STOP = stop
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _child_group(*args: Any) -> list[DrumRun] | None:
+    """:func:`_drum_group` in a child; None when Ctrl-C stopped it (the parent stops too) or
+    came before it started (a group the pool had queued never saw the Ctrl-C)."""
+    if _STOP.is_set():
+        return None
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        return _drum_group(*args)
+    except KeyboardInterrupt:
+        return None
+    finally:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def default_jobs(plan: Plan) -> int:
+    """Drum runs at a time by default: one per core when the cost is timed separately (the
+    drum runs' own timings are then not the cost), else one: their timings are the cost."""
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except AttributeError:  # not on every platform
+        cores = os.cpu_count() or 1
+    return max(1, min(cores, len(_drum_jobs(plan)))) if plan.time_separately else 1
+
+
+def _drum(p: _Progress, plan: Plan, prep: Prepared, jobs: int) -> None:
+    """Every drum job, ``jobs`` (scheme, dt) groups at a time; the results keep the plan's
+    order whatever order the groups end in. A bar over the runs' steps."""
+    groups = _drum_jobs(plan)
+    done: dict[int, list[DrumRun]] = {}
+    steps = [len(seeds) * max(1, int(round(plan.frame_time / dt))) * plan.drum_frames
+             for _, dt, seeds in groups]
+    bar = new_bar(sum(steps), "drum")
+
+    def take(k: int, runs: list[DrumRun]) -> None:
+        done[k] = runs
+        bar.update(steps[k])
+        for r in runs:
+            p.stamp(f"drum {groups[k][0].label} dt={r.dt:.3g} seed {r.seed}: P̄ "
+                    f"{fmt(r.pressure_mean, '.0f')} dyn, L0 {fmt(r.L0, '.2f')}, ledger "
+                    f"{fmt(r.ledger.relative_residual, '+.1e')}, {r.wall_s:.0f} s")
+        ordered = tuple(r for i in sorted(done) for r in done[i])
+        p.save(drum=replace(p.results.drum, runs=ordered))
+
     with tempfile.TemporaryDirectory(prefix="tmill-accuracy-") as tmp:
-        for s, dt, seeds in _drum_jobs(plan):
-            sim = None
-            for seed in seeds:
-                if sim is None and len(seeds) > 1:
-                    fs = max(1, int(round(plan.frame_time / dt)))
-                    sim = Simulation(drum_scene(plan, s, dt, fs, plan.drum_frames),
-                                     track_dissipation=True)
-                r = drum_run(plan, s, dt, prep, seed, Path(tmp), sim)
-                runs.append(r)
-                p.stamp(f"drum {s.label} dt={dt:.3g} seed {seed}: P̄ "
-                        f"{fmt(r.pressure_mean, '.0f')} dyn, L0 {fmt(r.L0, '.2f')}, ledger "
-                        f"{fmt(r.ledger.relative_residual, '+.1e')}, {r.wall_s:.0f} s")
-                p.save(drum=replace(p.results.drum, runs=tuple(runs)))
-            if sim is not None:
-                sim.close()
+        try:
+            if jobs <= 1 or len(groups) <= 1:
+                for k, (s, dt, seeds) in enumerate(groups):
+                    take(k, _drum_group(plan, s, dt, seeds, prep, Path(tmp)))
+            else:
+                jobs = min(jobs, len(groups))
+                shared = "" if plan.time_separately else (
+                    "; their timings, this plan's cost, are taken sharing the cores")
+                p.stamp(f"drum: {len(groups)} groups of runs, {jobs} at a time in spawned "
+                        f"processes{shared}")
+                _drum_parallel(groups, steps, plan, prep, Path(tmp), jobs, take)
+        finally:
+            bar.close()
+
+
+def _drum_parallel(groups: list[tuple[Scheme, float, range]], steps: list[int], plan: Plan,
+                   prep: Prepared, tmp: Path, jobs: int,
+                   take: Callable[[int, list[DrumRun]], None]) -> None:
+    """The groups in ``jobs`` spawned processes, the most ``steps`` first (the reference
+    group alone is about half the work: started last it would run alone at the end);
+    ``take(k, runs)`` as each ends."""
+    ctx = multiprocessing.get_context("spawn")
+    stop = ctx.Event()
+    pool = ProcessPoolExecutor(max_workers=jobs, initializer=_child_init, initargs=(stop,),
+                               mp_context=ctx)
+    try:
+        order = sorted(range(len(groups)), key=lambda k: -steps[k])
+        futures = {pool.submit(_child_group, plan, *groups[k], prep, tmp): k for k in order}
+        for f in as_completed(futures):
+            runs = f.result()
+            if runs is None:
+                raise KeyboardInterrupt
+            take(futures[f], runs)
+    except BaseException:
+        stop.set()
+        raise
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
 
 
 def _cost_from_drum_runs(p: _Progress) -> None:
@@ -172,9 +281,11 @@ def _cost_from_drum_runs(p: _Progress) -> None:
 
 
 def run_study(out: Path, quick: bool = False, command: str = "",
-              log: Callable[[str], None] | None = None) -> Results:
-    """Run the whole study into ``out`` (results.json, accuracy.md, plots); returns the results."""
-    log = log or (lambda m: print(m, file=sys.stderr, flush=True))
+              log: Callable[[str], None] | None = None, jobs: int | None = None) -> Results:
+    """Run the whole study into ``out`` (results.json, accuracy.md, plots); returns the results.
+    ``jobs``: drum runs at a time, each group of them in a spawned process (default
+    :func:`default_jobs`); only their timings depend on it."""
+    log = log or (lambda m: log_.info("%s", m))
     out.mkdir(parents=True, exist_ok=True)
     plan = quick_plan() if quick else full_plan()
     plan = replace(plan, tc=smallest_pair_contact_time())
@@ -186,7 +297,7 @@ def run_study(out: Path, quick: bool = False, command: str = "",
         _cost(p, plan, prep)
     _impacts(p, plan)
     _side_cases(p, plan)
-    _drum(p, plan, prep)
+    _drum(p, plan, prep, jobs or default_jobs(plan))
     if plan.time_separately:
         p.save()
     else:
