@@ -44,11 +44,11 @@ def time_steps(sim, steps: int) -> float:
     return time.perf_counter() - t
 
 
-def ab(n: int, steps: int, rounds: int, base_pkg: str) -> list[float]:
+def ab(n: int, steps: int, rounds: int, base_pkg: str, threads: int | None) -> list[float]:
     ours = importlib.import_module("tmill.bench.speed")
     theirs = importlib.import_module(f"{base_pkg}.bench.speed")
-    sim_a, _ = ours.prepared(n, log=print)
-    sim_b, _ = theirs.prepared(n, log=print)
+    sim_a, _ = ours.prepared(n, threads=threads, log=print)
+    sim_b, _ = theirs.prepared(n, threads=threads, log=print)
     for sim in (sim_a, sim_b):
         sim.steps_per_call = steps
         sim.run(steps=steps)  # compile and warm the caches
@@ -72,12 +72,15 @@ def main() -> int:
     parser.add_argument("--sizes", default="800", help="comma-separated grain counts")
     parser.add_argument("--steps", type=int, default=4000, help="steps per timing")
     parser.add_argument("--rounds", type=int, default=11)
+    parser.add_argument("--threads", type=int, default=None,
+                        help="CPU threads (default: all; 1 keeps other tenants from skewing "
+                        "one build's parallel step more than the other's)")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         load_base(args.base.resolve(), Path(tmp))
         for n in (int(s) for s in args.sizes.split(",")):
             steps = args.steps if n <= 20_000 else max(50, args.steps // 40)
-            ratios = ab(n, steps, args.rounds, "tmill_base")
+            ratios = ab(n, steps, args.rounds, "tmill_base", args.threads)
             print(f"N = {n}: median base/this {statistics.median(ratios):.3f} over "
                   f"{len(ratios)} rounds (min {min(ratios):.3f}, max {max(ratios):.3f})")
     return 0
