@@ -106,13 +106,15 @@ class RunBar:
     """A run's bar over its whole schedule: ``total`` steps of ``dt`` s, the phase and the
     simulated time in the postfix; starts at ``initial`` (a resumed run). A ``waiting`` bar
     (a run queued behind others) starts its clock at its first update, so that its rate and
-    ETA count from when the run started."""
+    ETA count from when the run started. Bars of runs that end in any order should not
+    ``leave`` (tqdm then misplaces the lines of the others)."""
 
     def __init__(self, total: int, dt: float, desc: str = "run", *, initial: int = 0,
                  position: int | None = None, show: bool | None = None,
-                 waiting: bool = False) -> None:
+                 waiting: bool = False, leave: bool = True) -> None:
         self.total, self.dt = int(total), float(dt)
-        self.bar = new_bar(self.total, desc, position=position, initial=initial, show=show)
+        self.bar = new_bar(self.total, desc, position=position, initial=initial, show=show,
+                           leave=leave)
         self.phase = ""
         self.waiting = waiting and not self.bar.disable
         if self.waiting:

@@ -25,7 +25,7 @@ from typing import Any
 
 from tmill.errors import OutputError, TmillError
 from tmill.paths import shipped_scenes_dir
-from tmill.progress import RunBar
+from tmill.progress import RunBar, new_bar
 from tmill.reproduce.claims import Claim, evaluate_claims
 from tmill.reproduce.report import write_report
 
@@ -213,14 +213,15 @@ def _run_child(k: int, scene_path: str, run_path: str, overrides: dict[str, Any]
     return {"k": k, "seconds": time.perf_counter() - t0}
 
 
-def _feed_bars(queue: Any, bars: dict[int, RunBar]) -> None:
+def _feed_bars(queue: Any, bars: dict[int, RunBar], overall: Any) -> None:
     """The parent's thread drawing the children's progress, until a None arrives; a finished
-    run's bar is closed at once (its time and rate stay those of the run)."""
+    run's bar is closed at once (the parent logs its time) and counted on ``overall``."""
     while (item := queue.get()) is not None:
         k, step, phase = item
         bars[k].update(step, phase)
         if phase == "done":
             bars[k].close()
+            overall.update()
 
 
 @dataclass
@@ -286,10 +287,13 @@ class _Pipeline:
                  f"{'s' * (threads != 1)} each")
         ctx = multiprocessing.get_context("spawn")
         queue, stop = ctx.Queue(), ctx.Event()
-        bars = {j.k: RunBar(j.scene.schedule.total_steps, j.scene.dt, j.scene.name,
-                            position=i, show=self.progress, waiting=True)
+        # A bar over the runs on the first line: tqdm keeps the others' lines in place only
+        # while the first one stays.
+        overall = new_bar(len(todo), "paper runs", unit="run", position=0, show=self.progress)
+        bars = {j.k: RunBar(j.scene.schedule.total_steps, j.scene.dt, f"  {j.scene.name}",
+                            position=i + 1, show=self.progress, waiting=True, leave=False)
                 for i, j in enumerate(todo)}
-        feeder = threading.Thread(target=_feed_bars, args=(queue, bars), daemon=True)
+        feeder = threading.Thread(target=_feed_bars, args=(queue, bars, overall), daemon=True)
         feeder.start()
         pool = ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_child_init,
                                    initargs=(queue, stop))
@@ -308,6 +312,7 @@ class _Pipeline:
             feeder.join(timeout=5)
             for bar in bars.values():
                 bar.close()
+            overall.close()
 
     def _take(self, outcome: dict[str, Any], todo: Sequence[_Job],
               pool: ProcessPoolExecutor) -> None:
@@ -315,6 +320,7 @@ class _Pipeline:
         job = next(j for j in todo if j.k == outcome["k"])
         if "seconds" in outcome:
             self.timings[f"run {job.scene.name}"] = outcome["seconds"]
+            self.say(f"{job.scene.name}: done in {outcome['seconds']:.1f} s")
             return
         if "interrupted" in outcome:
             raise KeyboardInterrupt(outcome["interrupted"])

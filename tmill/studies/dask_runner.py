@@ -50,6 +50,7 @@ from tmill.studies.worker import ANALYSIS_VERSION, PROGRESS_TOPIC, one_line, run
 __all__ = ["ClusterSpec", "StudyInterrupted", "connect", "default_out", "job_cluster", "plan_run",
            "run_study"]
 
+log = logging.getLogger("tmill.sweep")
 #: Seconds between two looks at the running tasks (client side).
 POLL_INTERVAL = 0.25
 
@@ -364,6 +365,8 @@ def _submit(c: Any, tasks: list[dict[str, Any]]) -> dict[Any, dict[str, Any]]:
     order within each)."""
     token = uuid.uuid4().hex[:8]
     rank = {"analyse": 2, "resume": 1}
+    for t in tasks:
+        log.debug("%s: %s%s", t["id"], t["action"], f" ({t['note']})" if t["note"] else "")
     return {c.submit(run_task, t, key=f"tmill-{t['id']}-{token}", pure=False,
                      priority=rank.get(t["action"], 0)): t
             for t in sorted(tasks, key=lambda t: -rank.get(t["action"], 0))}

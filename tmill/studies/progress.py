@@ -98,6 +98,7 @@ class ConsoleProgress:
         self.name = name
         self._study: Any = None
         self._runs: dict[str, tuple[Any, int]] = {}  # id -> (bar, line below the study's)
+        self._failed = 0
 
     def message(self, text: str) -> None:
         log.info("%s", text)
@@ -106,6 +107,10 @@ class ConsoleProgress:
         self._close_run(row["id"])
         log.info("%s", finished_line(done, total, row))
         if self._study is not None:
+            if row["status"] != "complete":
+                self._failed += 1
+            if done == total:  # no status() comes after the last run
+                self._study.set_postfix_str(f"{self._failed} failed", refresh=False)
             self._study.update(done - self._study.n)
 
     def status(self, done: int, total: int, failed: int,
@@ -116,6 +121,7 @@ class ConsoleProgress:
         if self._study is None:
             self._study = new_bar(total, self.name, unit="run", position=0, initial=done,
                                   show=True)
+        self._failed = failed
         self._study.set_postfix_str(f"{len(running)} running, {failed} failed", refresh=False)
         self._study.update(done - self._study.n)
         for rid, state in running.items():
