@@ -355,7 +355,7 @@ class RunFile:
             if params.get("format") != FORMAT_NAME:
                 raise KeyError
             stored = json.loads(params["scene_json"])
-        except (KeyError, ValueError, TypeError):
+        except (KeyError, ValueError, TypeError, RuntimeError):
             self._f.close()
             raise RunFileError(
                 f"{self.path}: not a tmill run file (no /parameters format tag)"
@@ -367,11 +367,17 @@ class RunFile:
             self._f.close()
             raise RunFileError(f"{self.path}: its stored scene does not validate ({exc}); it "
                                "was written by another version of tmill") from None
-        self.meta = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in params.items()}
+        try:
+            self.meta = {k: (v.decode() if isinstance(v, bytes) else v)
+                         for k, v in params.items()}
+        except (KeyError, OSError, RuntimeError) as exc:
+            self._f.close()
+            raise RunFileError(f"{self.path}: damaged run file ({_why(exc)}); re-run it or use "
+                               "a complete copy") from None
         self.status = str(self.meta.get("status", ""))
         try:
             self._index(f)
-        except (KeyError, OSError, ValueError, TypeError) as exc:
+        except (KeyError, OSError, ValueError, TypeError, RuntimeError) as exc:
             self._f.close()
             raise RunFileError(f"{self.path}: damaged or incomplete run file ({_why(exc)}); "
                                "re-run it or use a complete copy") from None
@@ -413,10 +419,11 @@ class RunFile:
 
     @contextlib.contextmanager
     def _reading(self, what: str):
-        """Damaged datasets (bad chunks, missing groups) become one-line RunFileErrors."""
+        """Damaged datasets (bad chunks, missing groups) become one-line RunFileErrors; h5py
+        reports some damage (a bad heap, a broken link table) as RuntimeError."""
         try:
             yield
-        except (KeyError, OSError, ValueError) as exc:
+        except (KeyError, OSError, ValueError, RuntimeError) as exc:
             raise RunFileError(f"{self.path}: cannot read {what} ({_why(exc)}); the file is "
                                "damaged") from None
 
