@@ -31,21 +31,16 @@ _LEVELS = ("trace", "debug", "info", "warn", "error", "critical")
 def ensure_taichi() -> None:
     """Initialise Taichi unless someone (the engine, a test) already has.
 
-    Uses :func:`tmill.runtime.init` (CPU, f64, offline cache) when that module exists, so the
-    renderer never changes a running simulation's Taichi program.
+    Uses :func:`tmill.runtime.init` (CPU, f64, offline cache), so the renderer never changes a
+    running simulation's Taichi program.
     """
     from taichi.lang import impl
 
     if impl.get_runtime().prog is not None:
         return
-    try:
-        from tmill.runtime import init
-    except ImportError:
-        import taichi as ti
+    from tmill.runtime import init
 
-        ti.init(arch=ti.cpu, default_fp=ti.f64, offline_cache=True)
-    else:
-        init(arch="cpu")
+    init(arch="cpu")
 
 
 @contextlib.contextmanager

@@ -77,16 +77,11 @@ def default_jobs() -> int:
 def render_snapshots(runs: Sequence[Path], out: Path, size: int = 800) -> list[Path]:
     """Render the last frame of each run with :mod:`tmill.render` into ``out``/<run>.png."""
     import numpy as np
-
-    from tmill.io.runfile import RunFile
-
-    try:
-        from tmill.render import render_frames
-    except ImportError as exc:
-        raise TmillError(f"renderer not available ({exc}); snapshots skipped") from None
     from matplotlib.image import imsave
 
     from tmill.analysis.chains import ForceChains
+    from tmill.io.runfile import RunFile
+    from tmill.render import render_frames
 
     chains = ForceChains()  # the paper's rule: its defaults
     out.mkdir(parents=True, exist_ok=True)
