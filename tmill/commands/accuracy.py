@@ -1,4 +1,4 @@
-"""``tmill accuracy``: error against cost of Gear5 (c₀ = 3/16, 3/20) and velocity Verlet.
+"""Error against cost of Gear5 (c₀ = 3/16, 3/20) and velocity Verlet.
 
 Writes DIR/accuracy.md, DIR/results.json and log–log plots of error against cost (wall time per
 simulated second and per step of the 800-grain drum) over time steps from ~t_c/11 to t_c/220:
@@ -15,7 +15,8 @@ from pathlib import Path
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("accuracy", help="speed against error of the integrators (accuracy.md)",
+    p = sub.add_parser("accuracy",
+                       help="how accurate each integrator and time step is, and what it costs",
                        description=__doc__)
     p.add_argument("--out", default="accuracy", metavar="DIR",
                    help="directory for accuracy.md, results.json and the plots "

@@ -1,4 +1,4 @@
-"""``tmill bench``: µs/step and particle-steps/s of the steady rotating drum."""
+"""Microseconds per step and particle-steps per second of the paper's drum, steady and rotating."""
 
 from __future__ import annotations
 
@@ -12,7 +12,8 @@ from tmill.runtime import ARCHES
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("bench", help="measure µs/step of the paper's drum at several N",
+    p = sub.add_parser("bench",
+                       help="how fast the paper's drum runs at several grain counts (µs per step)",
                        description=__doc__)
     p.add_argument("--sizes", default="800,3200,12800",
                    help="comma-separated grain counts (drum scaled to equal fill)")
