@@ -61,10 +61,8 @@ def stiffest_omega_dt(sim: Simulation) -> float:
 
 
 def _suggested_dt(sim: Simulation) -> float:
-    from tmill.scene import max_stable_dt
-
     sc = sim.scene
-    _bound, rec = max_stable_dt(sc.contact, sc.integrator, sc.mass, sc.has_boundary)
+    _bound, rec = sc.dt_bound()
     return min(0.5 * sc.dt, rec) if math.isfinite(rec) else 0.5 * sc.dt
 
 

@@ -59,12 +59,21 @@ SECTIONS: dict[str, list[Key]] = {
             "float",
             8.0e6,
             "g/s²",
-            "normal spring constant Y (force per overlap)",
+            "normal spring constant Y (force per overlap); hertz_history: k_n in "
+            "F_N = √(ξ R_eff)(k_n ξ − m_eff γ_N v_n), g/(cm s²)",
             lo=0.0,
             lo_open=True,
         ),
         Key("gamma_n", "float", 800.0, "1/s", "normal damping γ_N", lo=0.0),
-        Key("gamma_t", "float", 3000.0, "1/s", "tangential damping γ_T", lo=0.0),
+        Key(
+            "gamma_t",
+            "float",
+            3000.0,
+            "1/s",
+            "tangential damping γ_T (haff_werner: the friction rate; history models: the "
+            "tangential dashpot)",
+            lo=0.0,
+        ),
         Key("mu", "float", 0.5, "", "Coulomb friction coefficient μ", lo=0.0),
         Key(
             "clamp_normal",
@@ -72,6 +81,25 @@ SECTIONS: dict[str, list[Key]] = {
             False,
             "",
             "clamp F_N ≥ 0 (the paper's formula is unclamped: slightly attractive at release)",
+        ),
+        Key(
+            "model",
+            "choice",
+            "haff_werner",
+            "",
+            "pair law: the paper's spring–dashpot with Haff–Werner friction (no static part), "
+            "or LAMMPS gran/hooke/history or gran/hertz/history (tangential spring with "
+            "Coulomb truncation; docs/model.md)",
+            choices=("haff_werner", "hooke_history", "hertz_history"),
+        ),
+        Key(
+            "stiffness_t",
+            "float",
+            None,
+            "g/s²",
+            "tangential spring k_t of the history models (hertz_history: scaled by "
+            "√(ξ R_eff) like k_n); default 2/7 of `stiffness`",
+            lo=0.0,
         ),
     ],
     "mill": [

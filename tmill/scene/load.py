@@ -195,7 +195,8 @@ def _walls(raw: dict[str, Any], where: str | None) -> tuple[Wall, ...]:
 
 def _check_run(scene: Scene, where: str | None) -> None:
     dt = scene.dt
-    check_dt(scene.contact, scene.integrator, scene.mass, scene.has_boundary, where)
+    check_dt(scene.contact, scene.integrator, scene.mass, scene.has_boundary, where,
+             float(scene.radius.min()), scene.grains.mass_model)
     run, sched = scene.run, scene.schedule
     fi = run.frame_interval
     if fi < dt * 0.5:

@@ -37,17 +37,37 @@ class GrainsSection:
 
 @dataclass(frozen=True)
 class ContactSection:
-    """``[contact]``: the paper's pair law (normal spring-dashpot, Haff–Werner friction)."""
+    """``[contact]``: the pair law (``model``) and its parameters; the paper's law is
+    ``haff_werner`` (normal spring-dashpot, Haff–Werner friction)."""
 
-    stiffness: float  # Y, g/s²
+    stiffness: float  # Y, g/s² (hertz_history: g/(cm s²))
     gamma_n: float  # 1/s
     gamma_t: float  # 1/s
     mu: float
     clamp_normal: bool
+    model: str = "haff_werner"  # a law of tmill.engine.contacts.LAWS
+    stiffness_t: float | None = None  # k_t of the history models, g/s²; None: 2/7 of stiffness
+
+    @property
+    def history(self) -> bool:
+        """The law keeps a tangential spring per contact (hooke_history, hertz_history)."""
+        return self.model != "haff_werner"
+
+    @property
+    def hertz(self) -> bool:
+        return self.model == "hertz_history"
+
+    @property
+    def kt(self) -> float:
+        """Tangential spring constant (g/s²): ``stiffness_t``, default 2/7 of ``stiffness``."""
+        return self.stiffness * 2.0 / 7.0 if self.stiffness_t is None else self.stiffness_t
 
     @property
     def tangential(self) -> bool:
-        """Friction acts only if both μ and γ_T are positive (else no torque is compiled)."""
+        """Friction acts only if μ is positive and it has a spring or a dashpot to act through
+        (else no torque is compiled): Haff–Werner needs γ_T > 0, the history laws k_t or γ_T."""
+        if self.history:
+            return self.mu > 0.0 and (self.kt > 0.0 or self.gamma_t > 0.0)
         return self.mu > 0.0 and self.gamma_t > 0.0
 
 
@@ -306,4 +326,12 @@ class Scene(SceneConfig):
         """Shortest contact duration t_c (s) over grain pairs and grain–wall pairs."""
         from tmill.scene.timescales import contact_time, min_meff
 
-        return contact_time(self.contact, min_meff(self.mass, self.has_boundary))
+        return contact_time(self.contact, min_meff(self.mass, self.has_boundary),
+                            float(self.radius.min()))
+
+    def dt_bound(self) -> tuple[float, float]:
+        """(stability bound on dt, recommended dt) in s for this scene's stiffest contact."""
+        from tmill.scene.timescales import max_stable_dt
+
+        return max_stable_dt(self.contact, self.integrator, self.mass, self.has_boundary,
+                             float(self.radius.min()), self.grains.mass_model)

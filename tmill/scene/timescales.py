@@ -34,9 +34,29 @@ def min_meff(mass: np.ndarray, has_wall: bool) -> float:
     return float(meff)
 
 
-def contact_time(contact: ContactSection, meff: float) -> float:
-    """Duration of a head-on contact (s) for effective mass ``meff`` (g): π/√(ω₀² − (γ_N/2)²)."""
-    w0sq = contact.stiffness / meff
+#: Overlap (fraction of the smallest radius) at which a Hertz contact's stiffness is taken for
+#: the dt bound: impacts in the paper's drums stay below a few per cent of the radius, so 10 %
+#: leaves a margin; F_N ∝ ξ^{3/2} stiffens with the overlap, so the bound is a sizing, not exact.
+HERTZ_OVERLAP = 0.1
+#: 1 + m R²/I: a tangential spring at the contact point acts on the relative sliding of the
+#: surfaces, which both translation and rotation carry (disc I = mR²/2, sphere I = 2mR²/5).
+ROLL_FACTOR = {"disc": 3.0, "sphere": 3.5}
+
+
+def linear_stiffness(contact: ContactSection, r_min: float) -> float:
+    """The stiffest normal spring of a contact (g/s²): Y, or for Hertz dF_N/dξ =
+    (3/2) k_n √(R_eff ξ) at ξ = :data:`HERTZ_OVERLAP` · R_min with R_eff = R_min/2."""
+    if contact.hertz:
+        xi = HERTZ_OVERLAP * r_min
+        return 1.5 * contact.stiffness * math.sqrt(0.5 * r_min * xi)
+    return contact.stiffness
+
+
+def contact_time(contact: ContactSection, meff: float, r_min: float = 0.0) -> float:
+    """Duration of a head-on contact (s) for effective mass ``meff`` (g): π/√(ω₀² − (γ_N/2)²)
+    (Hertz: of the linear spring :func:`linear_stiffness` at the sizing overlap, smallest
+    radius ``r_min`` cm)."""
+    w0sq = linear_stiffness(contact, r_min) / meff
     beta = 0.5 * contact.gamma_n
     if w0sq <= beta * beta:
         return float("inf")  # overdamped: the dashpot, not the spring, sets the time scale
@@ -44,26 +64,33 @@ def contact_time(contact: ContactSection, meff: float) -> float:
 
 
 def max_stable_dt(contact: ContactSection, integrator: IntegratorSection, mass: np.ndarray,
-                  has_wall: bool) -> tuple[float, float]:
-    """(bound on dt, recommended dt) from the stiffest contact, in s."""
+                  has_wall: bool, r_min: float = 0.0,
+                  mass_model: str = "disc") -> tuple[float, float]:
+    """(bound on dt, recommended dt) from the stiffest contact, in s: the normal spring and,
+    for the history laws, the tangential one (ω_t² = (1 + mR²/I) k_t / m_eff)."""
     meff = min_meff(mass, has_wall)
     if not math.isfinite(meff):
         return float("inf"), float("inf")
-    w0 = math.sqrt(contact.stiffness / meff)
+    k = linear_stiffness(contact, r_min)
+    if contact.history and contact.tangential:
+        kt = contact.kt * (k / contact.stiffness)  # Hertz scales k_t like k_n
+        k = max(k, ROLL_FACTOR[mass_model] * kt)
+    w0 = math.sqrt(k / meff)
     limit = STABILITY_LIMIT[integrator.scheme]
-    tc = contact_time(contact, meff)
+    tc = contact_time(contact, meff, r_min)
     recommended = tc / RECOMMENDED_STEPS_PER_CONTACT if math.isfinite(tc) else limit / w0 / 5
     return limit / w0, recommended
 
 
 def check_dt(contact: ContactSection, integrator: IntegratorSection, mass: np.ndarray,
-             has_wall: bool, where: str | None) -> None:
+             has_wall: bool, where: str | None, r_min: float = 0.0,
+             mass_model: str = "disc") -> None:
     """Refuse a dt beyond the stability bound with one line naming a safe dt."""
-    bound, rec = max_stable_dt(contact, integrator, mass, has_wall)
+    bound, rec = max_stable_dt(contact, integrator, mass, has_wall, r_min, mass_model)
     dt = integrator.dt
     if dt > bound:
         scheme = integrator.scheme
-        tc = contact_time(contact, min_meff(mass, has_wall))
+        tc = contact_time(contact, min_meff(mass, has_wall), r_min)
         raise SceneError(
             "integrator.dt",
             f"{dt:g} s exceeds the {scheme} stability bound "
