@@ -17,7 +17,7 @@ import pytest
 from tmill.engine.simulation import Simulation
 from tmill.errors import SceneError
 from tmill.neighbours_np import pairs_within
-from tmill.scene import STABILITY_LIMIT, load_scene, max_stable_dt
+from tmill.scene import STABILITY_LIMIT, load_scene
 from tmill.validation.cases import Impact, impacts
 from tmill.validation.exact import HeadOn
 
@@ -251,7 +251,7 @@ def test_dt_near_the_stability_bound(scheme):
     assert r.restitution_n == pytest.approx(ex.restitution(), rel=tol)
     assert r.max_overlap == pytest.approx(ex.max_overlap, rel=tol)
     probe = load_scene({**base, "integrator": {"scheme": scheme, "dt": 1e-6}})
-    bound, _rec = max_stable_dt(probe.contact, probe.integrator, probe.mass, True)
+    bound, _rec = probe.dt_bound()
     dt = 0.98 * bound
     base["run"]["frame_interval"] = dt
     # A pile poured in and tumbled at this dt.

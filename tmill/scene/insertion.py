@@ -105,7 +105,8 @@ def _random(config: SceneConfig, where: str | None) -> tuple:
     rad = rng.uniform(rmin, rmax, size=g.count) if rmax > rmin else np.full(g.count, rmin)
     # The time step depends on the radii only: refuse a bad dt before a long insertion.
     m, _ = masses(rad, g.density, g.mass_model)
-    check_dt(config.contact, config.integrator, m, config.has_boundary, where)
+    check_dt(config.contact, config.integrator, m, config.has_boundary, where, float(rmin),
+             g.mass_model)
     pos = insert(rng, rad, config.mill, g.region, where)
     return pos, np.zeros((len(rad), 2)), np.zeros(len(rad)), rad
 

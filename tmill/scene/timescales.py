@@ -52,7 +52,7 @@ def linear_stiffness(contact: ContactSection, r_min: float) -> float:
     return contact.stiffness
 
 
-def contact_time(contact: ContactSection, meff: float, r_min: float = 0.0) -> float:
+def contact_time(contact: ContactSection, meff: float, r_min: float) -> float:
     """Duration of a head-on contact (s) for effective mass ``meff`` (g): π/√(ω₀² − (γ_N/2)²)
     (Hertz: of the linear spring :func:`linear_stiffness` at the sizing overlap, smallest
     radius ``r_min`` cm)."""
@@ -64,8 +64,7 @@ def contact_time(contact: ContactSection, meff: float, r_min: float = 0.0) -> fl
 
 
 def max_stable_dt(contact: ContactSection, integrator: IntegratorSection, mass: np.ndarray,
-                  has_wall: bool, r_min: float = 0.0,
-                  mass_model: str = "disc") -> tuple[float, float]:
+                  has_wall: bool, r_min: float, mass_model: str) -> tuple[float, float]:
     """(bound on dt, recommended dt) from the stiffest contact, in s: the normal spring and,
     for the history laws, the tangential one (ω_t² = (1 + mR²/I) k_t / m_eff)."""
     meff = min_meff(mass, has_wall)
@@ -83,8 +82,7 @@ def max_stable_dt(contact: ContactSection, integrator: IntegratorSection, mass: 
 
 
 def check_dt(contact: ContactSection, integrator: IntegratorSection, mass: np.ndarray,
-             has_wall: bool, where: str | None, r_min: float = 0.0,
-             mass_model: str = "disc") -> None:
+             has_wall: bool, where: str | None, r_min: float, mass_model: str) -> None:
     """Refuse a dt beyond the stability bound with one line naming a safe dt."""
     bound, rec = max_stable_dt(contact, integrator, mass, has_wall, r_min, mass_model)
     dt = integrator.dt

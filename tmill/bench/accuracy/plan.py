@@ -110,7 +110,7 @@ def smallest_pair_contact_time() -> float:
     law = ContactSection(stiffness=STIFFNESS, gamma_n=GAMMA_N, gamma_t=GAMMA_T, mu=MU,
                          clamp_normal=False)
     m = 2.5 * math.pi * 0.05**2
-    return contact_time(law, 0.5 * m)
+    return contact_time(law, 0.5 * m, 0.05)
 
 
 def full_plan() -> Plan:
