@@ -88,7 +88,7 @@ def test_imports_point_down_the_layers(path):
         assert other <= own, f"imports tmill.{name} from a higher layer"
 
 
-SECTIONS = "grains|contact|mill|walls|gravity|integrator|run|output|engine"
+SECTIONS = "grains|species|contact|contact_pairs|mill|walls|gravity|integrator|run|output|engine"
 #: Section reads of a scene by string key: ``scene.data[...]``, ``rf.scene["mill"]``,
 #: ``scene.get("contact")``, ``scene.contact["mu"]`` ... (building an input dict is fine).
 SECTION_KEY = re.compile(

@@ -22,7 +22,8 @@ class Key:
     """One key of a section.
 
     ``kind`` is one of ``"float"``, ``"int"``, ``"bool"``, ``"str"``, ``"choice"``, ``"vec2"``
-    (two floats), ``"range2"`` (two floats, min ≤ max), ``"floats"``, ``"vec2s"`` (list of pairs).
+    (two floats), ``"range2"`` (two floats, min ≤ max), ``"floats"``, ``"vec2s"`` (list of pairs),
+    ``"str2"`` (two strings).
     ``lo``/``hi`` bound numbers (``lo_open`` excludes lo itself), ``choices`` lists valid strings.
     """
 
@@ -106,6 +107,11 @@ def coerce(key: Key, path: str, value: Any) -> Any:
                 path, f"must be one of {', '.join(map(repr, key.choices))}, got {value!r}"
             )
         return value
+    if k == "str2":
+        items = _list(path, value)
+        if len(items) != 2 or not all(isinstance(x, str) for x in items):
+            raise SceneError(path, f'expected two names ["a", "b"], got {value!r}')
+        return [items[0], items[1]]
     if k in ("vec2", "range2"):
         items = _list(path, value)
         if len(items) != 2:

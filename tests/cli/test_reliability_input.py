@@ -26,6 +26,7 @@ from helpers import SCENES, assert_one_line_error
 from tmill import cli
 from tmill.errors import SceneError
 from tmill.scene import SECTIONS, load_scene
+from tmill.scene.keys import ARRAY_SECTIONS
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -114,7 +115,8 @@ BAD_VALUES = st.one_of(
     st.text(max_size=8),
 )
 TOP_PATHS = [(t, k) for t, tbl in resolved_small().items() if isinstance(tbl, dict) for k in tbl]
-SCHEMA_PATHS = [(t, k.name) for t, keys in SECTIONS.items() if t != "wall" for k in keys]
+SCHEMA_PATHS = [(t, k.name) for t, keys in SECTIONS.items() if t not in ARRAY_SECTIONS.values()
+                for k in keys]
 
 
 @st.composite

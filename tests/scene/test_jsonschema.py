@@ -18,6 +18,7 @@ from tmill.errors import SceneError
 from tmill.io.runfile import scene_json
 from tmill.scene import SECTIONS, load_scene, read_toml, resolve
 from tmill.scene.jsonschema import DIALECT, scene_schema
+from tmill.scene.keys import ARRAY_SECTIONS
 
 jsonschema = pytest.importorskip("jsonschema", reason="jsonschema is not installed (test extra)")
 
@@ -48,6 +49,7 @@ def test_shipped_scene_validates(validator, path):
     assert not list(validator.iter_errors(resolved)), path
 
 
+_AB = [{"name": n, "count": 1, "radius": [0.1, 0.1]} for n in ("a", "b")]
 BAD = {
     "unknown top-level key": ({"grain": {"count": 10}}, "grain"),
     "unknown key in a table": ({"mill": {"omgea": 2.0}}, "omgea"),
@@ -63,6 +65,12 @@ BAD = {
     "walls as a table": ({"walls": {"point": [0, 0], "normal": [0, 1]}}, "walls"),
     "bad radius bound": ({"grains": {"radius": [0.0, 0.1]}}, "radius"),
     "empty name": ({"name": ""}, "name"),
+    "species without a name": ({"species": [{"count": 3, "radius": [0.1, 0.1]}]}, "name"),
+    "species as a table": ({"species": {"name": "ore"}}, "species"),
+    "pair of three": ({"species": _AB, "contact_pairs": [{"between": ["a", "b", "c"]}]},
+                      "between"),
+    "pair of numbers": ({"species": _AB, "contact_pairs": [{"between": [1, 2]}]}, "between"),
+    "bad mixing": ({"contact_mixing": "harmonic"}, "contact_mixing"),
 }
 
 
@@ -90,8 +98,9 @@ def test_schema_covers_the_key_table():
     schema = scene_schema()
     assert schema["$schema"] == DIALECT and schema["additionalProperties"] is False
     props = schema["properties"]
+    arrays = {section: top for top, section in ARRAY_SECTIONS.items()}
     for section, keys in SECTIONS.items():
-        table = props["walls"]["items"] if section == "wall" else props[section]
+        table = props[arrays[section]]["items"] if section in arrays else props[section]
         assert table["additionalProperties"] is False
         assert list(table["properties"]) == [k.name for k in keys]
         for k in keys:

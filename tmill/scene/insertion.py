@@ -11,7 +11,7 @@ import numpy as np
 
 from tmill.errors import SceneError
 from tmill.scene.model import GrainsSection, MillSection, SceneConfig
-from tmill.scene.timescales import check_dt
+from tmill.scene.timescales import check_dt, check_scene_dt
 
 
 def masses(radius: np.ndarray, density: float, model: str) -> tuple[np.ndarray, np.ndarray]:
@@ -26,6 +26,8 @@ def masses(radius: np.ndarray, density: float, model: str) -> tuple[np.ndarray, 
 def make_grains(config: SceneConfig, where: str | None) -> dict[str, np.ndarray]:
     """The grain arrays of a scene (see :class:`~tmill.scene.model.Scene`): explicit lists or a
     seeded random insertion. One-line SceneErrors for inconsistent or impossible input."""
+    if config.species:
+        return _species_grains(config, where)
     g = config.grains
     explicit = g.positions is not None or g.radii is not None
     random = g.count is not None or g.radius is not None
@@ -41,7 +43,31 @@ def make_grains(config: SceneConfig, where: str | None) -> dict[str, np.ndarray]
         pos, vel, spin, rad = _random(config, where)
     m, inertia = masses(rad, g.density, g.mass_model)
     return {"position": pos, "velocity": vel, "spin": spin, "radius": rad, "mass": m,
-            "inertia": inertia}
+            "inertia": inertia, "species_id": np.zeros(len(rad), dtype=np.int32)}
+
+
+def _species_grains(config: SceneConfig, where: str | None) -> dict[str, np.ndarray]:
+    """The grains of a scene with ``[[species]]``, at rest: the radii of each species in table
+    order from one generator seeded with ``grains.seed``, then all of them inserted together
+    (largest first, so the balls of a ball–ore scene go in before the ore fills the gaps)."""
+    rng = np.random.default_rng(config.grains.seed)
+    radii, ids = [], []
+    for k, sp in enumerate(config.species):
+        rmin, rmax = sp.radius
+        radii.append(rng.uniform(rmin, rmax, size=sp.count) if rmax > rmin
+                     else np.full(sp.count, rmin))
+        ids.append(np.full(sp.count, k, dtype=np.int32))
+    rad, sid = np.concatenate(radii), np.concatenate(ids)
+    m, inertia = np.zeros(len(rad)), np.zeros(len(rad))
+    for k, sp in enumerate(config.species):
+        sel = sid == k
+        m[sel], inertia[sel] = masses(rad[sel], sp.density, sp.mass_model)
+    # The time step depends on the radii and masses only: refuse a bad dt before the insertion.
+    check_scene_dt(config, m, rad, sid, where)
+    pos = insert(rng, rad, config.mill, config.grains.region, where, blame="species")
+    n = len(rad)
+    return {"position": pos, "velocity": np.zeros((n, 2)), "spin": np.zeros(n), "radius": rad,
+            "mass": m, "inertia": inertia, "species_id": sid}
 
 
 def _explicit(g: GrainsSection, mill: MillSection | None, where: str | None) -> tuple:
@@ -133,15 +159,18 @@ def insert(
     mill: MillSection | None,
     region: tuple[float, ...] | None,
     where: str | None,
+    blame: str | None = None,
 ) -> np.ndarray:
     """Seeded random sequential insertion without overlap, largest grains first: (N, 2) cm.
 
     Inside the drum by default, or inside ``region`` = [xmin, ymin, xmax, ymax]. Candidates are
-    drawn in batches and tested against a cell grid, so 10⁵ grains insert in seconds.
+    drawn in batches and tested against a cell grid, so 10⁵ grains insert in seconds. A failure
+    names ``blame`` (default: the key that set the space or the count).
     """
     n = len(rad)
     gap = 1e-3 * float(rad.min())  # a small clearance: inserted grains start out of contact
     key, lo, area, draw = _space(mill, region, gap, where)
+    key = blame or key
     fill = float(np.sum(np.pi * rad**2)) / area
     # Random sequential addition of discs jams near a covered fraction of 0.55; stay well below.
     if fill > 0.5:

@@ -15,7 +15,7 @@ from __future__ import annotations
 import json
 from typing import Any
 
-from tmill.scene.keys import OPTIONAL_TABLES, SECTIONS, TOP_KEYS
+from tmill.scene.keys import ARRAY_SECTIONS, MIXING, OPTIONAL_TABLES, SECTIONS, TOP_KEYS
 from tmill.schema import REQUIRED, Key
 
 DIALECT = "https://json-schema.org/draft/2020-12/schema"
@@ -29,7 +29,7 @@ SCALAR_KEYS: dict[str, dict[str, Any]] = {
                 "merge key by key, lists are replaced whole"},
 }
 #: The table behind each array-of-tables key.
-ARRAY_TABLES = {"walls": "wall"}
+ARRAY_TABLES = ARRAY_SECTIONS
 
 _NUMBER = {"float": "number", "int": "integer"}
 
@@ -61,6 +61,8 @@ def key_schema(key: Key) -> dict[str, Any]:
         out = {"type": "string", "enum": list(key.choices)}
     elif k == "vec2":
         out = _pair({"type": "number"})
+    elif k == "str2":
+        out = _pair({"type": "string"})
     elif k == "range2":
         out = _pair(number)
     elif k == "floats":
@@ -107,6 +109,8 @@ def scene_schema() -> dict[str, Any]:
     for name in TOP_KEYS:
         if name in SCALAR_KEYS:
             properties[name] = dict(SCALAR_KEYS[name])
+        elif name == MIXING.name:
+            properties[name] = key_schema(MIXING)
         elif name in ARRAY_TABLES:
             section = ARRAY_TABLES[name]
             properties[name] = {"type": "array", "items": table_schema(section),

@@ -8,6 +8,66 @@ from __future__ import annotations
 
 from tmill.schema import REQUIRED, Key, table_markdown
 
+#: ``[contact]``: the pair law and its parameters (also the wall material's values).
+CONTACT_KEYS: list[Key] = [
+    Key(
+        "stiffness",
+        "float",
+        8.0e6,
+        "g/s²",
+        "normal spring constant Y (force per overlap); hertz_history: k_n in "
+        "F_N = √(ξ R_eff)(k_n ξ − m_eff γ_N v_n), g/(cm s²)",
+        lo=0.0,
+        lo_open=True,
+    ),
+    Key("gamma_n", "float", 800.0, "1/s", "normal damping γ_N", lo=0.0),
+    Key(
+        "gamma_t",
+        "float",
+        3000.0,
+        "1/s",
+        "tangential damping γ_T (haff_werner: the friction rate; history models: the "
+        "tangential dashpot)",
+        lo=0.0,
+    ),
+    Key("mu", "float", 0.5, "", "Coulomb friction coefficient μ", lo=0.0),
+    Key(
+        "clamp_normal",
+        "bool",
+        False,
+        "",
+        "clamp F_N ≥ 0 (the paper's formula is unclamped: slightly attractive at release)",
+    ),
+    Key(
+        "model",
+        "choice",
+        "haff_werner",
+        "",
+        "pair law: the paper's spring–dashpot with Haff–Werner friction (no static part), "
+        "or LAMMPS gran/hooke/history or gran/hertz/history (tangential spring with "
+        "Coulomb truncation; docs/model.md)",
+        choices=("haff_werner", "hooke_history", "hertz_history"),
+    ),
+    Key(
+        "stiffness_t",
+        "float",
+        None,
+        "g/s²",
+        "tangential spring k_t of the history models (hertz_history: scaled by "
+        "√(ξ R_eff) like k_n); default 2/7 of `stiffness`",
+        lo=0.0,
+    ),
+]
+#: The contact values a material ([[species]]) or a pair ([[contact_pairs]]) may set; their
+#: types, units and ranges are those of the same keys of [contact].
+MATERIAL_KEYS = ("stiffness", "stiffness_t", "gamma_n", "gamma_t", "mu")
+_MATERIAL_KEYS = [next(k for k in CONTACT_KEYS if k.name == name) for name in MATERIAL_KEYS]
+_MEANING = {"stiffness": "normal spring Y", "stiffness_t": "tangential spring k_t",
+            "gamma_n": "normal damping γ_N", "gamma_t": "tangential damping γ_T",
+            "mu": "friction coefficient μ"}
+_KT_DEFAULT = ", else 2/7 of this species' `stiffness`"
+_KT_PAIR = "; a pair that sets `stiffness` but not this takes 2/7 of it (unless `contact` sets it)"
+
 SECTIONS: dict[str, list[Key]] = {
     "grains": [
         Key(
@@ -53,54 +113,31 @@ SECTIONS: dict[str, list[Key]] = {
         ),
         Key("allow_overlap", "bool", False, "", "accept overlapping explicit grains (hard cases)"),
     ],
-    "contact": [
-        Key(
-            "stiffness",
-            "float",
-            8.0e6,
-            "g/s²",
-            "normal spring constant Y (force per overlap); hertz_history: k_n in "
-            "F_N = √(ξ R_eff)(k_n ξ − m_eff γ_N v_n), g/(cm s²)",
-            lo=0.0,
-            lo_open=True,
-        ),
-        Key("gamma_n", "float", 800.0, "1/s", "normal damping γ_N", lo=0.0),
-        Key(
-            "gamma_t",
-            "float",
-            3000.0,
-            "1/s",
-            "tangential damping γ_T (haff_werner: the friction rate; history models: the "
-            "tangential dashpot)",
-            lo=0.0,
-        ),
-        Key("mu", "float", 0.5, "", "Coulomb friction coefficient μ", lo=0.0),
-        Key(
-            "clamp_normal",
-            "bool",
-            False,
-            "",
-            "clamp F_N ≥ 0 (the paper's formula is unclamped: slightly attractive at release)",
-        ),
-        Key(
-            "model",
-            "choice",
-            "haff_werner",
-            "",
-            "pair law: the paper's spring–dashpot with Haff–Werner friction (no static part), "
-            "or LAMMPS gran/hooke/history or gran/hertz/history (tangential spring with "
-            "Coulomb truncation; docs/model.md)",
-            choices=("haff_werner", "hooke_history", "hertz_history"),
-        ),
-        Key(
-            "stiffness_t",
-            "float",
-            None,
-            "g/s²",
-            "tangential spring k_t of the history models (hertz_history: scaled by "
-            "√(ξ R_eff) like k_n); default 2/7 of `stiffness`",
-            lo=0.0,
-        ),
+    "species": [
+        Key("name", "str", REQUIRED, "",
+            "the material's name (letters, digits, _ and -; unique, not \"wall\"), used in "
+            "`[[contact_pairs]]`, the run file and the per-species analysis"),
+        Key("count", "int", REQUIRED, "", "number of grains of this species", lo=1,
+            hi=5_000_000),
+        Key("radius", "range2", REQUIRED, "cm", "radii drawn uniformly from [min, max]", lo=0.0,
+            lo_open=True),
+        Key("density", "float", None, "g/cm³", "material density; default `grains.density`",
+            lo=0.0, lo_open=True),
+        Key("mass_model", "choice", None, "", "as `grains.mass_model`, which is the default",
+            choices=("disc", "sphere")),
+        *(Key(k.name, k.kind, None, k.unit, f"{_MEANING[k.name]} of this material; default "
+              f"`contact.{k.name}`" + (_KT_DEFAULT if k.name == "stiffness_t" else ""),
+              lo=k.lo, lo_open=k.lo_open) for k in _MATERIAL_KEYS),
+    ],
+    "contact": CONTACT_KEYS,
+    "contact_pair": [
+        Key("between", "str2", REQUIRED, "",
+            'two different materials: species names or "wall" (the drum and straight walls)'),
+        *(Key(k.name, k.kind, None, k.unit, f"{_MEANING[k.name]} of this pair; default: the "
+              "mixing rule "
+              "(with `contact_mixing = \"none\"`: `contact`'s)"
+              + (_KT_PAIR if k.name == "stiffness_t" else ""), lo=k.lo, lo_open=k.lo_open)
+          for k in _MATERIAL_KEYS),
     ],
     "mill": [
         Key("diameter", "float", 8.0, "cm", "inner diameter D of the drum", lo=0.0, lo_open=True),
@@ -215,12 +252,29 @@ SECTIONS: dict[str, list[Key]] = {
         ),
     ],
 }
+#: ``contact_mixing``, a top-level key: how the pairs that ``[[contact_pairs]]`` does not list
+#: get their contact values (docs/model.md, "Two or more materials").
+MIXING = Key(
+    "contact_mixing",
+    "choice",
+    "series_geometric",
+    "",
+    "series_geometric: stiffnesses as two half-springs in series, 2k₁k₂/(k₁+k₂); damping rates "
+    "and μ as geometric means √(x₁x₂); none: no rule, every pair of two different materials "
+    "must be listed in `[[contact_pairs]]`",
+    choices=("series_geometric", "none"),
+)
+#: Top-level keys holding an array of tables → the section of SECTIONS for one entry.
+ARRAY_SECTIONS = {"walls": "wall", "species": "species", "contact_pairs": "contact_pair"}
 TOP_KEYS = (
     "name",
     "description",
     "extends",
     "grains",
+    "species",
     "contact",
+    "contact_pairs",
+    "contact_mixing",
     "mill",
     "walls",
     "gravity",
@@ -236,20 +290,41 @@ def schema_markdown() -> str:
     """docs/scenes.md, generated from SECTIONS (a test checks that the file is current)."""
     intro = {
         "grains": "Either random insertion (`count`, `radius`, `seed`, optional `region`) or "
-        "explicit grains (`positions`, `radii`, optional `velocities`, `spins`).",
+        "explicit grains (`positions`, `radii`, optional `velocities`, `spins`). With "
+        "`[[species]]` the grains come from the species tables: `[grains]` then gives only "
+        "`seed`, `region` and the default `density` and `mass_model`.",
+        "species": "Optional: two or more materials (e.g. steel balls and ore), one table each. "
+        "All species are inserted together at random, without overlap, from `grains.seed`; "
+        "grains are stored species by species, in table order, and each grain's species is "
+        "in the run file. `contact.model` and `contact.clamp_normal` stay global; the five "
+        "contact values below are this material's, used for its own pairs and mixed for the "
+        "others (`[[contact_pairs]]`).",
+        "contact": "The pair law of every contact, and the values of the walls' material "
+        '(`"wall"` in `[[contact_pairs]]`).',
+        "contact_pair": "Optional, with `[[species]]`: the contact values of a pair of two "
+        "different materials. Pairs not listed, and values a listed pair leaves out, follow the "
+        f"top-level key `{MIXING.name}`: `\"series_geometric\"` (default) mixes the two "
+        "materials' values, stiffnesses as two half-springs in series, 2k₁k₂/(k₁+k₂), damping "
+        "rates and μ as geometric means √(x₁x₂); `\"none\"` mixes nothing: every pair of two "
+        "different materials that can touch must be listed (a missing one is named in the "
+        "error), and the values it leaves out are `[contact]`'s. A pair of one species takes "
+        "that species' values (set them in its `[[species]]` table). docs/model.md gives the "
+        "reasons for the rule.",
         "mill": "Optional: a scene without `[mill]` has no drum.",
         "wall": "Each `[[walls]]` entry is a straight, static wall with the same contact law "
         "(m_eff = m_i).",
         "run": "Times are converted once to integer step counts (rounded to the nearest step).",
     }
+    titles = {name: f"[[{top}]]" for top, name in ARRAY_SECTIONS.items()}
     parts = [
         "# Scene reference\n",
         "Generated from `tmill/scene/keys.py` (`python -m tmill.scene > docs/scenes.md`); a test "
         "keeps it current. Units are cgs. Top-level keys: `name` (string, default the file name), "
         "`description`, `extends` (a base scene file, relative to this one; tables merge key by "
-        "key), and the tables below. Unknown keys are errors.\n",
+        f"key), `{MIXING.name}` (see `[[contact_pairs]]`), and the tables below. Unknown keys are "
+        "errors.\n",
     ]
     for section, keys in SECTIONS.items():
-        title = "[[walls]]" if section == "wall" else f"[{section}]"
+        title = titles.get(section, f"[{section}]")
         parts.append(table_markdown(title, keys, intro.get(section, "")))
     return "\n".join(parts)

@@ -21,9 +21,16 @@ from typing import Any
 
 from tmill.errors import SceneError
 from tmill.scene.insertion import make_grains
-from tmill.scene.keys import OPTIONAL_TABLES, SECTIONS, TOP_KEYS
+from tmill.scene.keys import ARRAY_SECTIONS, OPTIONAL_TABLES, SECTIONS, TOP_KEYS
 from tmill.scene.model import Scene, SceneConfig, Wall, section_from
-from tmill.scene.timescales import check_dt
+from tmill.scene.species import (
+    check_grains,
+    check_listed,
+    contact_mixing,
+    contact_pairs,
+    species_sections,
+)
+from tmill.scene.timescales import check_scene_dt
 from tmill.schema import validate_section
 
 if sys.version_info >= (3, 11):
@@ -168,14 +175,23 @@ def resolve(raw: dict[str, Any], default_name: str = "scene",
         raise SceneError("description", "expected a string", where)
     sections: dict[str, Any] = {}
     for section, keys in SECTIONS.items():
-        if section == "wall":
+        if section in ARRAY_SECTIONS.values():
             continue
         if section in OPTIONAL_TABLES and raw.get(section) is None:
             sections[section] = None
             continue
         sections[section] = section_from(
             section, validate_section(keys, raw.get(section), section, where))
-    return SceneConfig(name=name, description=description, walls=_walls(raw, where), **sections)
+    species = species_sections(raw.get("species"), sections["grains"], sections["contact"],
+                               where)
+    check_grains(sections["grains"], species, where)
+    config = SceneConfig(name=name, description=description, walls=_walls(raw, where),
+                         species=species, contact_pairs=contact_pairs(
+                             raw.get("contact_pairs"), species, where),
+                         contact_mixing=contact_mixing(raw.get("contact_mixing"), species, where),
+                         **sections)
+    check_listed(config, where)
+    return config
 
 
 def _walls(raw: dict[str, Any], where: str | None) -> tuple[Wall, ...]:
@@ -195,8 +211,7 @@ def _walls(raw: dict[str, Any], where: str | None) -> tuple[Wall, ...]:
 
 def _check_run(scene: Scene, where: str | None) -> None:
     dt = scene.dt
-    check_dt(scene.contact, scene.integrator, scene.mass, scene.has_boundary, where,
-             float(scene.radius.min()), scene.grains.mass_model)
+    check_scene_dt(scene, scene.mass, scene.radius, scene.species_id, where)
     run, sched = scene.run, scene.schedule
     fi = run.frame_interval
     if fi < dt * 0.5:

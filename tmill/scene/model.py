@@ -72,6 +72,38 @@ class ContactSection:
 
 
 @dataclass(frozen=True)
+class SpeciesSection:
+    """``[[species]]``: one material of a scene with two or more, every value resolved (no
+    None): its defaults came from ``[grains]`` (density, mass_model) and ``[contact]`` (the five
+    contact values; ``stiffness_t``: ``contact.stiffness_t``, else 2/7 of ``stiffness``)."""
+
+    name: str
+    count: int
+    radius: Vec2  # (min, max), cm; radii uniform in the range
+    density: float  # g/cm³
+    mass_model: str  # "disc" | "sphere"
+    stiffness: float  # g/s² (hertz_history: g/(cm s²))
+    stiffness_t: float  # g/s²
+    gamma_n: float  # 1/s
+    gamma_t: float  # 1/s
+    mu: float
+
+
+@dataclass(frozen=True)
+class ContactPair:
+    """``[[contact_pairs]]``: the contact values of a pair of two different materials, as given
+    (None: not given, the mixing rule or ``[contact]`` decides; see
+    :meth:`SceneConfig.pair_contact`). ``between`` holds two species names or ``"wall"``."""
+
+    between: tuple[str, str]
+    stiffness: float | None
+    stiffness_t: float | None
+    gamma_n: float | None
+    gamma_t: float | None
+    mu: float | None
+
+
+@dataclass(frozen=True)
 class MillSection:
     """``[mill]``: the drum, a circle of ``diameter`` (cm) turning at ``omega`` (rad/s, CCW)."""
 
@@ -134,10 +166,13 @@ class EngineSection:
     spatial_sort: bool
 
 
-#: Section name → its dataclass (``walls`` entries are :class:`Wall`).
+#: Section name → its dataclass (entries of ``walls``, ``species`` and ``contact_pairs`` are
+#: :class:`Wall`, :class:`SpeciesSection` and :class:`ContactPair`).
 SECTION_TYPES: dict[str, type] = {
     "grains": GrainsSection,
+    "species": SpeciesSection,
     "contact": ContactSection,
+    "contact_pair": ContactPair,
     "mill": MillSection,
     "wall": Wall,
     "gravity": GravitySection,
@@ -256,6 +291,9 @@ class SceneConfig:
     run: RunSection
     output: OutputSection
     engine: EngineSection
+    species: tuple[SpeciesSection, ...]  # () without [[species]]
+    contact_pairs: tuple[ContactPair, ...]
+    contact_mixing: str  # "series_geometric" | "none"
 
     @property
     def dt(self) -> float:
@@ -278,6 +316,37 @@ class SceneConfig:
     def schedule(self) -> Schedule:
         return Schedule.of(self.dt, self.run, self.drum_omega)
 
+    @property
+    def materials(self) -> tuple[str, ...]:
+        """Names of the materials by index: the species, then ``"wall"`` (index
+        ``len(species)``); without species ``("grains", "wall")``."""
+        names = tuple(s.name for s in self.species) if self.species else ("grains",)
+        return (*names, "wall")
+
+    @functools.cached_property
+    def _pair_laws(self) -> dict[tuple[int, int], ContactSection]:
+        from tmill.scene.species import pair_laws
+
+        return pair_laws(self)
+
+    def pair_contact(self, a: int, b: int) -> ContactSection:
+        """The contact law of a pair of materials ``a``, ``b`` (order does not matter): species
+        indices, with ``len(species)`` for the walls' material. Without species, 0 (the grains)
+        and 1 (the walls) both give ``contact``. ``model`` and ``clamp_normal`` are always
+        ``contact``'s; with species ``stiffness_t`` is resolved (a float). The values come from
+        ``[[contact_pairs]]``, else the ``contact_mixing`` rule (docs/model.md)."""
+        n = len(self.materials)
+        for k in (a, b):
+            if not 0 <= int(k) < n:
+                raise IndexError(f"material index {k} out of range 0..{n - 1} "
+                                 f"({', '.join(self.materials)})")
+        if not self.species:
+            return self.contact
+        key = (min(int(a), int(b)), max(int(a), int(b)))
+        if key not in self._pair_laws:
+            raise ValueError("walls do not touch each other: no wall–wall contact law")
+        return self._pair_laws[key]
+
     def to_dict(self) -> dict[str, Any]:
         """The resolved scene as a TOML-shaped dict (every key, defaults filled in)."""
         out: dict[str, Any] = {"name": self.name, "description": self.description}
@@ -286,6 +355,13 @@ class SceneConfig:
             section = getattr(self, name)
             out[name] = None if section is None else section_dict(section)
         out["walls"] = [section_dict(w) for w in self.walls]
+        # Scenes of one material keep the dict they had before species existed (the run
+        # file's scene_json and the checkpoint digest are made from it).
+        if self.species:
+            out["species"] = [section_dict(s) for s in self.species]
+            out["contact_pairs"] = [{k: v for k, v in section_dict(p).items() if v is not None}
+                                    for p in self.contact_pairs]
+            out["contact_mixing"] = self.contact_mixing
         return out
 
     def config(self) -> SceneConfig:
@@ -299,7 +375,8 @@ class Scene(SceneConfig):
     """A validated scene with its grains, computed once.
 
     Arrays (numpy, float64): ``position`` (N, 2) cm, ``velocity`` (N, 2) cm/s, ``spin`` (N,)
-    rad/s, ``radius`` (N,) cm, ``mass`` (N,) g, ``inertia`` (N,) g cm². ``source`` is the TOML
+    rad/s, ``radius`` (N,) cm, ``mass`` (N,) g, ``inertia`` (N,) g cm²; ``species_id`` (N,)
+    int32, each grain's index into ``species`` (zeros without species). ``source`` is the TOML
     text as given (provenance), "" for dict scenes.
     """
 
@@ -310,6 +387,7 @@ class Scene(SceneConfig):
     radius: np.ndarray
     mass: np.ndarray
     inertia: np.ndarray
+    species_id: np.ndarray
 
     @property
     def n(self) -> int:
@@ -323,15 +401,23 @@ class Scene(SceneConfig):
         return float(s) if s is not None else 1.6 * float(self.radius.min())
 
     def contact_time(self) -> float:
-        """Shortest contact duration t_c (s) over grain pairs and grain–wall pairs."""
-        from tmill.scene.timescales import contact_time, min_meff
+        """Shortest contact duration t_c (s) over grain pairs and grain–wall pairs (with species:
+        over every pair of materials, each with its own law and lightest effective mass)."""
+        from tmill.scene.timescales import contact_time, min_meff, species_contact_time
 
+        if self.species:
+            return species_contact_time(self, self.mass, self.radius, self.species_id)
         return contact_time(self.contact, min_meff(self.mass, self.has_boundary),
                             float(self.radius.min()))
 
     def dt_bound(self) -> tuple[float, float]:
-        """(stability bound on dt, recommended dt) in s for this scene's stiffest contact."""
-        from tmill.scene.timescales import max_stable_dt
+        """(stability bound on dt, recommended dt) in s for this scene's stiffest contact (with
+        species: the smallest over every pair of materials, each with its own law and the
+        lightest effective mass of that pair)."""
+        from tmill.scene.timescales import max_stable_dt, species_dt_bound
 
+        if self.species:
+            bound, rec, _pair = species_dt_bound(self, self.mass, self.radius, self.species_id)
+            return bound, rec
         return max_stable_dt(self.contact, self.integrator, self.mass, self.has_boundary,
                              float(self.radius.min()), self.grains.mass_model)

@@ -7,11 +7,12 @@ safe dt) and the exact references. Units: s, g, g/s².
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
 from tmill.errors import SceneError
-from tmill.scene.model import ContactSection, IntegratorSection
+from tmill.scene.model import ContactSection, IntegratorSection, SceneConfig
 
 #: Largest ω₀Δt for the stiffest contact: Gear's 5th-order predictor–corrector on an undamped
 #: oscillator is stable up to ω₀Δt ≈ 0.31, velocity Verlet up to 2; the bounds keep a margin for
@@ -63,17 +64,16 @@ def contact_time(contact: ContactSection, meff: float, r_min: float) -> float:
     return math.pi / math.sqrt(w0sq - beta * beta)
 
 
-def max_stable_dt(contact: ContactSection, integrator: IntegratorSection, mass: np.ndarray,
-                  has_wall: bool, r_min: float, mass_model: str) -> tuple[float, float]:
-    """(bound on dt, recommended dt) from the stiffest contact, in s: the normal spring and,
-    for the history laws, the tangential one (ω_t² = (1 + mR²/I) k_t / m_eff)."""
-    meff = min_meff(mass, has_wall)
+def _pair_dt(contact: ContactSection, integrator: IntegratorSection, meff: float,
+             r_min: float, roll: float) -> tuple[float, float]:
+    """(bound on dt, recommended dt) in s of one contact: law ``contact``, effective mass
+    ``meff`` g, smallest radius ``r_min`` cm, roll factor ``roll`` (:data:`ROLL_FACTOR`)."""
     if not math.isfinite(meff):
         return float("inf"), float("inf")
     k = linear_stiffness(contact, r_min)
     if contact.history and contact.tangential:
         kt = contact.kt * (k / contact.stiffness)  # Hertz scales k_t like k_n
-        k = max(k, ROLL_FACTOR[mass_model] * kt)
+        k = max(k, roll * kt)
     w0 = math.sqrt(k / meff)
     limit = STABILITY_LIMIT[integrator.scheme]
     tc = contact_time(contact, meff, r_min)
@@ -81,18 +81,107 @@ def max_stable_dt(contact: ContactSection, integrator: IntegratorSection, mass: 
     return limit / w0, recommended
 
 
+def max_stable_dt(contact: ContactSection, integrator: IntegratorSection, mass: np.ndarray,
+                  has_wall: bool, r_min: float, mass_model: str) -> tuple[float, float]:
+    """(bound on dt, recommended dt) from the stiffest contact, in s: the normal spring and,
+    for the history laws, the tangential one (ω_t² = (1 + mR²/I) k_t / m_eff)."""
+    return _pair_dt(contact, integrator, min_meff(mass, has_wall), r_min,
+                    ROLL_FACTOR[mass_model])
+
+
 def check_dt(contact: ContactSection, integrator: IntegratorSection, mass: np.ndarray,
              has_wall: bool, where: str | None, r_min: float, mass_model: str) -> None:
     """Refuse a dt beyond the stability bound with one line naming a safe dt."""
     bound, rec = max_stable_dt(contact, integrator, mass, has_wall, r_min, mass_model)
+    tc = contact_time(contact, min_meff(mass, has_wall), r_min)
+    _refuse(integrator, bound, rec, tc, "", where)
+
+
+def _refuse(integrator: IntegratorSection, bound: float, rec: float, tc: float, pair: str,
+            where: str | None) -> None:
     dt = integrator.dt
     if dt > bound:
         scheme = integrator.scheme
-        tc = contact_time(contact, min_meff(mass, has_wall), r_min)
         raise SceneError(
             "integrator.dt",
             f"{dt:g} s exceeds the {scheme} stability bound "
-            f"{bound:.3g} s (ω₀Δt ≤ {STABILITY_LIMIT[scheme]} for the stiffest contact, "
+            f"{bound:.3g} s (ω₀Δt ≤ {STABILITY_LIMIT[scheme]} for the stiffest contact{pair}, "
             f"t_c = {tc:.3g} s); use dt = {rec:.2g} s",
             where,
         )
+
+
+# -- scenes of two or more materials ---------------------------------------------------------
+@dataclass(frozen=True)
+class PairScale:
+    """What sets the time scales of one pair of materials: ``label`` ("ball–ore"), its law,
+    the lightest effective mass of the pair (g; ∞ for a species of one grain with itself), the
+    smallest radius of the two (cm) and the larger roll factor of their mass models."""
+
+    label: str
+    contact: ContactSection
+    meff: float
+    r_min: float
+    roll: float
+
+
+def material_pairs(config: SceneConfig, mass: np.ndarray, radius: np.ndarray,
+                   species_id: np.ndarray) -> list[PairScale]:
+    """Every pair of materials that can touch, with species: species × species and, with a
+    drum or a wall, species × wall (m_eff = m_i). ``mass``, ``radius``, ``species_id`` (N,)."""
+    wall = len(config.species)
+    names = config.materials
+    groups = [np.flatnonzero(species_id == k) for k in range(wall)]
+    out: list[PairScale] = []
+    for a in range(wall):
+        ma, ra = mass[groups[a]], radius[groups[a]]
+        for b in range(a, wall + 1):
+            if b == wall:
+                if not config.has_boundary:
+                    continue
+                meff, r_min, models = float(ma.min()), float(ra.min()), (a,)
+            elif b == a:
+                meff, r_min, models = min_meff(ma, False), float(ra.min()), (a,)
+            else:
+                m1, m2 = float(ma.min()), float(mass[groups[b]].min())
+                meff = m1 * m2 / (m1 + m2)
+                r_min, models = min(float(ra.min()), float(radius[groups[b]].min())), (a, b)
+            roll = max(ROLL_FACTOR[config.species[k].mass_model] for k in models)
+            out.append(PairScale(f"{names[a]}–{names[b]}", config.pair_contact(a, b), meff,
+                                 r_min, roll))
+    return out
+
+
+def species_dt_bound(config: SceneConfig, mass: np.ndarray, radius: np.ndarray,
+                     species_id: np.ndarray) -> tuple[float, float, PairScale | None]:
+    """(bound on dt, recommended dt, the pair that sets the bound) in s: the smallest over
+    every pair of materials (:func:`material_pairs`); None when no pair can touch."""
+    bound, rec, limiting = float("inf"), float("inf"), None
+    for pair in material_pairs(config, mass, radius, species_id):
+        b, r = _pair_dt(pair.contact, config.integrator, pair.meff, pair.r_min, pair.roll)
+        if b < bound:
+            bound, limiting = b, pair
+        rec = min(rec, r)
+    return bound, rec, limiting
+
+
+def species_contact_time(config: SceneConfig, mass: np.ndarray, radius: np.ndarray,
+                         species_id: np.ndarray) -> float:
+    """The shortest contact duration t_c (s) over every pair of materials."""
+    return min((contact_time(p.contact, p.meff, p.r_min)
+                for p in material_pairs(config, mass, radius, species_id)
+                if math.isfinite(p.meff)), default=float("inf"))
+
+
+def check_scene_dt(config: SceneConfig, mass: np.ndarray, radius: np.ndarray,
+                   species_id: np.ndarray, where: str | None) -> None:
+    """Refuse a dt beyond the stability bound of a scene's grains (one line, a safe dt); with
+    species the stiffest pair of materials is named."""
+    if not config.species:
+        check_dt(config.contact, config.integrator, mass, config.has_boundary, where,
+                 float(radius.min()), config.grains.mass_model)
+        return
+    bound, rec, pair = species_dt_bound(config, mass, radius, species_id)
+    if pair is not None:
+        tc = contact_time(pair.contact, pair.meff, pair.r_min)
+        _refuse(config.integrator, bound, rec, tc, f" ({pair.label})", where)
