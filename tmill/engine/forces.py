@@ -95,10 +95,18 @@ def _make_grain_forces(spec: Spec, st: State, access: GrainAccess, integ: Integr
     law, onset = contact.law, contact.onset
     walls_of = bounds.walls_of
     radius, mass = st.radius, st.mass
-    crossings = spec.crossing_correction
+    crossings, history = spec.crossing_correction, contact.history > 0
     clamp_kinks = crossings and spec.clamp_normal
     reads_prev = clamp_kinks or bounds.reads_prev
     track = spec.track_dissipation
+
+    @ti.func
+    def forget(s):
+        """Zero slot s's spring (read first: most listed pairs are not touching and have none
+        to forget, and a load is cheaper than a store)."""
+        h = st.nb_hist[s]
+        if h[0] != 0.0 or h[1] != 0.0:
+            st.nb_hist[s] = ti.Vector([0.0, 0.0])
 
     @ti.func
     def grain_forces(i, step, omega, n_cross, rec: ti.template(), par: ti.template()):
@@ -127,7 +135,14 @@ def _make_grain_forces(spec: Spec, st: State, access: GrainAccess, integ: Integr
             j, d, dist2, rsum, touching = listed_pair(xi, ri, s)
             if touching:
                 nrm, t, overlap, vn, gt, meff, rj = pair_kinematics(xi, vi, ri, mi, j, d, dist2)
-                fn, ft, pn, pt = law(overlap, vn, gt, meff)
+                fn, ft, pn, pt = 0.0, 0.0, 0.0, 0.0
+                if ti.static(history):
+                    fn, ft, pn, pt, shear = law(overlap, vn, gt, meff, ri * rj / (ri + rj),
+                                                st.nb_hist[s].dot(t))
+                    if ti.static(not rec):
+                        st.nb_hist[s] = shear * t
+                else:
+                    fn, ft, pn, pt = law(overlap, vn, gt, meff)
                 access.flag_overlap(step, i, overlap, ti.min(ri, rj), par)
                 if ti.static(rec):
                     pi += fn
@@ -156,6 +171,12 @@ def _make_grain_forces(spec: Spec, st: State, access: GrainAccess, integ: Integr
                     st.cross_i[n_cross] = i
                     st.cross_j[n_cross] = j
                     n_cross += 1
+                    if ti.static(history):
+                        if not touching:  # a released contact forgets its spring
+                            st.nb_hist[s] = ti.Vector([0.0, 0.0])
+            if ti.static(history and not rec and not crossings):
+                if not touching:
+                    forget(s)
         if ti.static(rec):
             st.pressure[i] = pi
         fi, torque, pn_w, pt_w = walls_of(i, step, omega, xi, xpi, vi, ri, fi, rec, par)

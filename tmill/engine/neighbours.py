@@ -48,6 +48,8 @@ class Neighbours:
     partners: Callable
     permute: Callable
     near_drum: Callable | None
+    keep_springs: Callable | None = None
+    carry_springs: Callable | None = None
 
 
 def make_neighbours(spec: Spec, st: State, near_drum: Callable | None) -> Neighbours:
@@ -57,7 +59,10 @@ def make_neighbours(spec: Spec, st: State, near_drum: Callable | None) -> Neighb
     permute = _make_permute(spec, st)
     touched = _make_touched(st)
     partners = _make_partners(spec, st, cell_of, touched)
-    rebuild = _make_rebuild(spec, st, cell_of, permute, partners, near_drum)
+    keep = carry = None
+    if spec.history:
+        keep, carry = _make_springs(spec, st)
+    rebuild = _make_rebuild(spec, st, cell_of, permute, partners, near_drum, keep, carry)
     q = st.q
 
     @ti.func
@@ -66,7 +71,48 @@ def make_neighbours(spec: Spec, st: State, near_drum: Callable | None) -> Neighb
         return d.dot(d)
 
     return Neighbours(cell_of=cell_of, rebuild=rebuild, displacement2=displacement2,
-                      touched=touched, partners=partners, permute=permute, near_drum=near_drum)
+                      touched=touched, partners=partners, permute=permute, near_drum=near_drum,
+                      keep_springs=keep, carry_springs=carry)
+
+
+def _make_springs(spec: Spec, st: State) -> tuple[Callable, Callable]:
+    """``keep()`` before a build saves the list and its springs; ``carry()`` after it gives
+    every listed pair the spring it had, found by the grains' scene indices (the build may
+    have sorted the slots, and the half list may now name the pair under its other grain,
+    whose ξ_t is the opposite vector: t flips with n). Pairs new to the list start at 0."""
+    n = spec.n
+
+    @ti.func
+    def keep():
+        for i in range(n + 1):
+            st.old_start[i] = st.nb_start[i]
+        for s in range(st.nb_start[n]):
+            st.old_list[s] = st.nb_list[s]
+            st.old_hist[s] = st.nb_hist[s]
+        for k in range(n):
+            st.old_slot[st.ident[k]] = k
+
+    @ti.func
+    def old_spring(a, b):
+        """The spring of old slot a's pair with old slot b, as a's (0 if not listed)."""
+        h = ti.Vector([0.0, 0.0])
+        for u in range(st.old_start[a], st.old_start[a + 1]):
+            if st.old_list[u] == b:
+                h = st.old_hist[u]
+        return h
+
+    @ti.func
+    def carry():
+        for i in range(n):
+            oi = st.old_slot[st.ident[i]]
+            for s in range(st.nb_start[i], st.nb_start[i + 1]):
+                oj = st.old_slot[st.ident[st.nb_list[s]]]
+                h = old_spring(oi, oj)
+                if h[0] == 0.0 and h[1] == 0.0:
+                    h = -old_spring(oj, oi)
+                st.nb_hist[s] = h
+
+    return keep, carry
 
 
 def _make_cell_of(spec: Spec) -> Callable:
@@ -87,6 +133,7 @@ def _make_cell_of(spec: Spec) -> Callable:
 def _make_permute(spec: Spec, st: State) -> Callable:
     n, order = spec.n, st.order
     q, radius = st.q, st.radius
+    history, nb = spec.history, max(1, spec.n_boundaries)
 
     @ti.func
     def permute_into_cell_order(enabled):
@@ -104,6 +151,9 @@ def _make_permute(spec: Spec, st: State) -> Callable:
                                          st.inv_inertia[old]])
             st.x_tmp[k] = st.x_prev[old]
             st.ident_tmp[k] = st.ident[old]
+            if ti.static(history):
+                for b in ti.static(range(nb)):
+                    st.wall_hist_tmp[k, b] = st.wall_hist[old, b]
         for k in range(n):
             if not enabled:
                 continue
@@ -116,6 +166,9 @@ def _make_permute(spec: Spec, st: State) -> Callable:
             st.inv_inertia[k] = g[3]
             st.x_prev[k] = st.x_tmp[k]
             st.ident[k] = st.ident_tmp[k]
+            if ti.static(history):
+                for b in ti.static(range(nb)):
+                    st.wall_hist[k, b] = st.wall_hist_tmp[k, b]
             st.x_ref[k] = ti.Vector([q[0, k][0], q[0, k][1]])
             st.cell_grains[k] = k
 
@@ -189,16 +242,20 @@ def _make_partners(spec: Spec, st: State, cell_of: Callable, touched: Callable) 
 
 
 def _make_rebuild(spec: Spec, st: State, cell_of: Callable, permute: Callable,
-                  partners: Callable, near_drum: Callable | None) -> Callable:
+                  partners: Callable, near_drum: Callable | None, keep: Callable | None,
+                  carry: Callable | None) -> Callable:
     n, ncx, ncy = spec.n, spec.ncx, spec.ncy
     capacity, sort = spec.nb_capacity, spec.spatial_sort
     q = st.q
-    has_near = near_drum is not None
+    has_near, springs = near_drum is not None, keep is not None
 
     @ti.func
     def rebuild(may_sort):
         """Bin the grains, sort them into cell order if ``may_sort`` and it is a sorting build
-        (see the module's docstring), and build the list at the current positions."""
+        (see the module's docstring), and build the list at the current positions (the
+        pairs keeping their springs, for laws with history)."""
+        if ti.static(springs):
+            keep()
         for c in range(ncx * ncy):
             st.cell_count[c] = 0
         for i in range(n):
@@ -226,6 +283,8 @@ def _make_rebuild(spec: Spec, st: State, cell_of: Callable, permute: Callable,
             if ti.static(has_near):
                 st.near_drum[i] = near_drum(i)
         st.nb_start[n] = ti.min(k, capacity)
+        if ti.static(springs):
+            carry()
         st.rebuilds[None] += 1
 
     return rebuild

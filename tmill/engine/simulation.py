@@ -201,6 +201,26 @@ class Simulation:
         i = slots[np.repeat(np.arange(self.scene.n), np.diff(start))]
         return np.stack([np.minimum(i, nb), np.maximum(i, nb)], axis=1)
 
+    def springs(self) -> tuple[dict[tuple[int, int], np.ndarray], np.ndarray]:
+        """The tangential springs of a law with history: ``{(i, j): ξ_t}`` for the listed
+        grain pairs with a nonzero spring (i < j, scene indices; ξ_t (2,) cm, i's relative to
+        j) and the (N, B) × 2 array of each grain's against each boundary (the drum first,
+        then the walls in scene order), in scene order."""
+        if not self.spec.history:
+            raise ValueError("the scene's contact model keeps no springs")
+        st = self._st
+        start = st.nb_start.to_numpy()
+        slots = self._slots()
+        hist = st.nb_hist.to_numpy()[: start[-1]]
+        owner = slots[np.repeat(np.arange(self.scene.n), np.diff(start))]
+        partner = slots[st.nb_list.to_numpy()[: start[-1]]]
+        pairs = {}
+        for a, b, h in zip(owner, partner, hist, strict=True):
+            if h[0] != 0.0 or h[1] != 0.0:
+                pairs[(int(min(a, b)), int(max(a, b)))] = h if a < b else -h
+        walls = self._in_scene_order(st.wall_hist.to_numpy())[:, : self.spec.n_boundaries]
+        return pairs, walls
+
     def list_positions(self) -> np.ndarray:
         """(N, 2) positions (cm) the Verlet list was last built at, in scene order."""
         return self._in_scene_order(self._st.x_ref.to_numpy())
@@ -278,21 +298,45 @@ class Simulation:
                 "potential": pot, "elastic": elastic, "total": kin_t + kin_r + pot + elastic}
 
     def _elastic(self, s: dict[str, np.ndarray], c: Contacts) -> float:
-        y = self.scene.contact.stiffness
+        """Energy in the contacts' normal springs (½Yξ², Hertz (2/5) k_n √R_eff ξ^{5/2}) and,
+        for laws with history, in the tangential springs (½ k_t ξ_t², Hertz's scaled by
+        √(ξ R_eff) as its force is), erg."""
+        contact = self.scene.contact
         pos, rad = s["position"], s["radius"]
         grain = c.j >= 0
         i, j = c.i[grain], c.j[grain]
-        xi = rad[i] + rad[j] - np.hypot(*(pos[i] - pos[j]).T)
-        total = float(np.sum(0.5 * y * xi**2))
+        xi = [rad[i] + rad[j] - np.hypot(*(pos[i] - pos[j]).T)]
+        reff = [rad[i] * rad[j] / (rad[i] + rad[j])]
+        shear2 = []
+        if self.spec.history:
+            pairs, walls = self.springs()
+            zero = np.zeros(2)
+            found = (pairs.get((int(a), int(b)), zero) for a, b in zip(i, j, strict=True))
+            shear2.append(np.array([float(h @ h) for h in found]))
         wi, wj = c.i[~grain], c.j[~grain]
         for code in np.unique(wj):
             sel = wi[wj == code]
             if code == -1:
-                xw = rad[sel] + np.hypot(*pos[sel].T) - self.scene.mill.radius
+                rd = self.scene.mill.radius
+                xi.append(rad[sel] + np.hypot(*pos[sel].T) - rd)
+                reff.append(rad[sel] * rd / (rd - rad[sel]))
+                hb = 0
             else:
-                wall = self.scene.walls[-2 - int(code)]
-                xw = rad[sel] - (pos[sel] - np.array(wall.point)) @ np.array(wall.normal)
-            total += float(np.sum(0.5 * y * xw**2))
+                k = -2 - int(code)
+                wall = self.scene.walls[k]
+                xi.append(rad[sel] - (pos[sel] - np.array(wall.point)) @ np.array(wall.normal))
+                reff.append(rad[sel])
+                hb = (1 if self.spec.has_drum else 0) + k
+            if self.spec.history:
+                shear2.append(np.sum(walls[sel, hb] ** 2, axis=1))
+        x, r = np.concatenate(xi), np.concatenate(reff)
+        scale = np.sqrt(np.maximum(x, 0.0) * r) if contact.hertz else np.ones_like(x)
+        if contact.hertz:
+            total = float(np.sum(0.4 * contact.stiffness * np.sqrt(r) * np.maximum(x, 0.0)**2.5))
+        else:
+            total = float(np.sum(0.5 * contact.stiffness * x**2))
+        if shear2:
+            total += float(np.sum(0.5 * contact.kt * scale * np.concatenate(shear2)))
         return total
 
     # -- checkpoints -------------------------------------------------------------------------
@@ -302,7 +346,7 @@ class Simulation:
         Per-grain arrays are in the scene's grain order; ``slots`` is the engine's storage order
         (slot k holds grain ``slots[k]``), which the force summation order depends on."""
         st = self._st
-        return {
+        ckpt = {
             "step": self.step,
             "q": self._in_scene_order(st.q.to_numpy(), axis=1),
             "x_ref": self._in_scene_order(st.x_ref.to_numpy()),
@@ -311,6 +355,11 @@ class Simulation:
             "digest": scene_digest(self.scene),
             **{f"acc_{k}": v for k, v in st.accumulators().items()},
         }
+        if self.spec.history:
+            # By slot, as the restored list is slot for slot this one.
+            ckpt["springs_list"] = st.nb_hist.to_numpy()[: int(st.nb_start[self.scene.n])]
+            ckpt["springs_walls"] = st.wall_hist.to_numpy()
+        return ckpt
 
     def restore(self, ckpt: dict[str, Any]) -> None:
         if str(ckpt["digest"]) != scene_digest(self.scene):
@@ -332,6 +381,15 @@ class Simulation:
         st.q.from_numpy(q_build)
         self._k.rebuild(keep_slots=True)
         st.q.from_numpy(q[:, slots])
+        if self.spec.history:
+            if "springs_list" not in ckpt:
+                raise SimulationError("checkpoint has no contact springs (written for another "
+                                      "contact.model); run again without --resume", 0, -1, 0.0)
+            springs = st.nb_hist.to_numpy()
+            length = len(ckpt["springs_list"])
+            springs[:length] = ckpt["springs_list"]
+            st.nb_hist.from_numpy(springs)
+            st.wall_hist.from_numpy(np.asarray(ckpt["springs_walls"], dtype=np.float64))
         st.set_accumulators({k: ckpt[f"acc_{k}"].item() if hasattr(ckpt[f"acc_{k}"], "item")
                              else ckpt[f"acc_{k}"] for k in st.ACCUMULATORS})
         self.step = int(ckpt["step"])

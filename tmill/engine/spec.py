@@ -28,6 +28,7 @@ class Spec:
     dt: float
     gear_c: tuple[float, ...]  # (c0, c1, ..., c5)
     stiffness: float
+    stiffness_t: float  # k_t of the history laws (g/s²); unused by haff_werner
     gamma_n: float
     gamma_t: float
     mu: float
@@ -55,6 +56,16 @@ class Spec:
         return self.drum_radius > 0.0
 
     @property
+    def history(self) -> bool:
+        """The law keeps a tangential spring per contact (grain pairs and grain–wall)."""
+        return self.contact_law != "haff_werner"
+
+    @property
+    def n_boundaries(self) -> int:
+        """Boundaries a grain can touch: the drum (index 0, if any), then the straight walls."""
+        return (1 if self.has_drum else 0) + len(self.walls)
+
+    @property
     def rebuild_d2(self) -> float:
         """Squared displacement (cm²) since the last list build beyond which the list is
         rebuilt before the next force evaluation: (0.45 × skin)², a margin below the skin/2
@@ -67,7 +78,7 @@ class Spec:
 
     @property
     def contact_capacity(self) -> int:
-        return self.nb_capacity + self.n * ((1 if self.has_drum else 0) + len(self.walls))
+        return self.nb_capacity + self.n * self.n_boundaries
 
 
 def neighbour_capacity(radius: np.ndarray, skin: float, guard: float) -> int:
@@ -121,13 +132,12 @@ def make_spec(scene: Scene, track_dissipation: bool = False, arch: str = "cpu") 
     guard = scene.engine.guard_overlap
     return Spec(
         n=scene.n,
-        # The scene's [contact] section describes the paper's law; its name is fixed until the
-        # schema offers a choice of laws.
-        contact_law="haff_werner",
+        contact_law=c.model,
         scheme=integ.scheme,
         dt=scene.dt,
         gear_c=(integ.gear_c0, *GEAR_C),
         stiffness=c.stiffness,
+        stiffness_t=c.kt,
         gamma_n=c.gamma_n,
         gamma_t=c.gamma_t,
         mu=c.mu,

@@ -64,6 +64,13 @@ class State:
             # by the list build, updated where it changes: spotting a crossing then costs one
             # byte per pair, not the partner's x_prev and a distance.
             self.nb_touch = place(ti.field(ti.i8), spec.nb_capacity)
+        if spec.history:
+            # Per list slot: the pair's tangential spring ξ_t (cm, a vector in the contact's
+            # tangent plane, from the partner to the slot's owner as t is); per grain and
+            # boundary: the grain's against that boundary. Kept across list builds
+            # (neighbours.py carries each pair's over to its new slot).
+            self.nb_hist = place(ti.Vector.field(2, f64), spec.nb_capacity)
+            self.wall_hist = place(ti.Vector.field(2, f64), (n, max(1, spec.n_boundaries)))
         if spec.parallel:
             # Faults found by many threads at once are reduced to the serial step's choice
             # (parallel.py): each grain's first overlap ratio, written only by its own thread,
@@ -81,6 +88,12 @@ class State:
             # The pairs whose overlap changed sign in this step.
             self.cross_i = place(ti.field(i32), spec.nb_capacity)
             self.cross_j = place(ti.field(i32), spec.nb_capacity)
+        if spec.history:
+            # The previous list while a build carries the springs over (neighbours.py).
+            self.old_start = place(ti.field(i32), n + 1)
+            self.old_list = place(ti.field(i32), spec.nb_capacity)
+            self.old_hist = place(ti.Vector.field(2, f64), spec.nb_capacity)
+            self.old_slot = place(ti.field(i32), n)  # by the scene's index: its slot before
         # Frame quantities (measure) and scratch.
         self.pressure = place(ti.field(f64), n)
         m = spec.contact_capacity
@@ -94,6 +107,9 @@ class State:
             self.grain_tmp = place(ti.Vector.field(4, f64), n)
             self.x_tmp = place(ti.Vector.field(2, f64), n)
             self.ident_tmp = place(ti.field(i32), n)
+            if spec.history:
+                self.wall_hist_tmp = place(ti.Vector.field(2, f64),
+                                           (n, max(1, spec.n_boundaries)))
         self._tree = fb.finalize()
         if spec.parallel:
             self.overlap_first[None] = n  # n: no fault

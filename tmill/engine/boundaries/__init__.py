@@ -55,11 +55,11 @@ def make_boundaries(spec: Spec, st: State, access: GrainAccess,
     from tmill.engine.boundaries import drum, plane
     from tmill.engine.boundaries.contact import make_wall_contact
 
-    wall_contact = make_wall_contact(spec, st, access, contact)
+    wall = make_wall_contact(spec, st, access, contact)
     parts: list[Boundary] = []
     if spec.has_drum:
-        parts.append(drum.make(spec, st, wall_contact))
-    parts += [plane.make(spec, wall_contact, k) for k in range(len(spec.walls))]
+        parts.append(drum.make(spec, st, wall))
+    parts += [plane.make(spec, wall, k) for k in range(len(spec.walls))]
     forces = tuple(b.force for b in parts)
     track = spec.track_dissipation
 

@@ -3,6 +3,7 @@
 # No "from __future__ import annotations": Taichi reads ti.template() annotations as objects.
 
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import taichi as ti
 
@@ -12,21 +13,44 @@ from tmill.engine.spec import Spec
 from tmill.engine.state import State
 
 
-def make_wall_contact(spec: Spec, st: State, access: GrainAccess,
-                      contact: ContactLaw) -> Callable:
-    """``wall_contact(i, step, xi, xi_prev, ri, vi, nrm, wall_v, code, rec, par) -> (f, F_T,
-    P_n, P_t)``: grain i against a wall with inward normal ``nrm`` and surface velocity
+@dataclass(frozen=True)
+class WallContact:
+    """``force(i, step, xi, xi_prev, ri, vi, nrm, wall_v, code, hb, rwall, rec, par) -> (f,
+    F_T, P_n, P_t)``: grain i against a wall with inward normal ``nrm`` and surface velocity
     ``wall_v`` (cm/s) at the contact point, overlap ``xi`` now and ``xi_prev`` at the previous
     force evaluation (cm), radius ``ri`` (cm), velocity ``vi`` = (v_x, v_y, ω); m_eff = m_i.
     Returns the force and torque on i (F_x, F_y, τ; dyn, dyn cm), F_T (dyn) and the dissipation
-    rates (erg/s). ``code`` is the wall's partner index in the frame's contact list."""
+    rates (erg/s). ``code`` is the wall's partner index in the frame's contact list, ``hb``
+    (static) its index among the boundaries (the grain's spring against it, for laws with
+    history), ``rwall`` (static, cm) its radius of curvature as LAMMPS signs it (0: flat,
+    −R: concave, the grain inside), which sets Hertz's R_eff.
+
+    ``forget(i, hb)``: grain i no longer touches boundary ``hb``: its spring is zeroed (laws
+    with history; nothing otherwise). Callers call it where they skip ``force`` for a grain
+    that does not touch."""
+
+    force: Callable
+    forget: Callable
+
+
+def make_wall_contact(spec: Spec, st: State, access: GrainAccess,
+                      contact: ContactLaw) -> WallContact:
+    """The scene's law at a wall (see :class:`WallContact`)."""
     law, onset = contact.law, contact.onset
     tangential, crossings = spec.tangential, spec.crossing_correction
+    history = contact.history > 0
     mass = st.mass
 
     @ti.func
-    def wall_contact(i, step, xi, xi_prev, ri, vi, nrm, wall_v, code, rec: ti.template(),
-                     par: ti.template()):
+    def forget(i, hb: ti.template()):
+        if ti.static(history):
+            h = st.wall_hist[i, hb]
+            if h[0] != 0.0 or h[1] != 0.0:
+                st.wall_hist[i, hb] = ti.Vector([0.0, 0.0])
+
+    @ti.func
+    def wall_contact(i, step, xi, xi_prev, ri, vi, nrm, wall_v, code, hb: ti.template(),
+                     rwall: ti.template(), rec: ti.template(), par: ti.template()):
         meff = mass[i]
         dv = ti.Vector([vi[0], vi[1]]) - wall_v
         vn = dv.dot(nrm)
@@ -37,7 +61,15 @@ def make_wall_contact(spec: Spec, st: State, access: GrainAccess,
         fn, ft, pn, pt = 0.0, 0.0, 0.0, 0.0
         touching = xi > 0.0
         if touching:
-            fn, ft, pn, pt = law(xi, vn, gt, meff)
+            if ti.static(history):
+                reff = ri
+                if ti.static(rwall != 0.0):
+                    reff = ri * rwall / (rwall + ri)
+                fn, ft, pn, pt, shear = law(xi, vn, gt, meff, reff, st.wall_hist[i, hb].dot(t))
+                if ti.static(not rec):
+                    st.wall_hist[i, hb] = shear * t
+            else:
+                fn, ft, pn, pt = law(xi, vn, gt, meff)
             access.flag_overlap(step, i, xi, ri, par)
             if ti.static(rec):
                 st.pressure[i] += fn
@@ -45,7 +77,10 @@ def make_wall_contact(spec: Spec, st: State, access: GrainAccess,
         if ti.static(crossings and not rec):
             dfn, dpn = onset(xi, xi_prev, touching, touching != (xi_prev > 0.0), vn, meff)
             fn, pn = fn + dfn, pn + dpn
+        else:
+            if ti.static(not rec):
+                forget(i, hb)
         f = fn * nrm + ft * t
         return ti.Vector([f[0], f[1], -ri * ft]), ft, pn, pt
 
-    return wall_contact
+    return WallContact(force=wall_contact, forget=forget)

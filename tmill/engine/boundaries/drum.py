@@ -2,11 +2,11 @@
 
 # No "from __future__ import annotations": Taichi reads ti.template() annotations as objects.
 
-from collections.abc import Callable
 
 import taichi as ti
 
 from tmill.engine.boundaries import Boundary
+from tmill.engine.boundaries.contact import WallContact
 from tmill.engine.spec import Spec
 from tmill.engine.state import State
 from tmill.frame import DRUM
@@ -14,13 +14,16 @@ from tmill.frame import DRUM
 TINY = 1e-12
 
 
-def make(spec: Spec, st: State, wall_contact: Callable) -> Boundary:
+def make(spec: Spec, st: State, wall: WallContact) -> Boundary:
     """The drum as a :class:`Boundary`: tested only for grains the list build flags as near it.
     Its torque on a grain about the axis is −(D/2) F_T."""
     drum_r, skin = spec.drum_radius, spec.skin
     crossings, track = spec.crossing_correction, spec.track_dissipation
     clamp_kinks = crossings and spec.clamp_normal
     radius = st.radius
+    wall_contact, forget = wall.force, wall.forget
+    # The drum is boundary 0; LAMMPS signs a concave wall's radius negative.
+    hb, rwall = 0, -drum_r
 
     @ti.func
     def near(i):
@@ -65,12 +68,15 @@ def make(spec: Spec, st: State, wall_contact: Callable) -> Boundary:
             p = -drum_r * nrm  # contact point on the wall
             wall_v = omega * ti.Vector([-p[1], p[0]])
             fw, ft, pn, pt = wall_contact(i, step, overlap, overlap_prev, ri, vi, nrm, wall_v,
-                                          DRUM, rec, par)
+                                          DRUM, hb, rwall, rec, par)
             fi += fw
             torque += -drum_r * ft
             if ti.static(track):
                 power_n += pn
                 power_t += pt
+        else:
+            if ti.static(not rec):
+                forget(i, hb)
         return fi, torque, power_n, power_t
 
     @ti.func

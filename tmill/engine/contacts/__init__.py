@@ -27,7 +27,12 @@ class ContactLaw:
     of the normal force (dyn) and its dissipation rate (erg/s) where the force is not smooth in
     time (contacts.crossing).
 
-    ``history``: values of per-contact state the law keeps (0: memoryless).
+    ``history``: values of per-contact state the law keeps (0: memoryless). A law with
+    history has the signature ``law(xi, vn, gt, meff, reff, shear) -> (F_N, F_T, P_n, P_t,
+    shear')``: ``reff`` the contact's effective radius (cm; read by Hertz only), ``shear`` the
+    contact's tangential spring ξ_t (cm, along t) before this evaluation and ``shear'`` after
+    it; P_t is then the tangential force's power on the relative motion (the spring's stored
+    energy included).
     """
 
     law: Callable
@@ -41,9 +46,23 @@ def _haff_werner(spec: Spec) -> ContactLaw:
     return haff_werner.make(spec)
 
 
+def _hooke_history(spec: Spec) -> ContactLaw:
+    from tmill.engine.contacts import hooke_history
+
+    return hooke_history.make(spec)
+
+
+def _hertz_history(spec: Spec) -> ContactLaw:
+    from tmill.engine.contacts import hertz_history
+
+    return hertz_history.make(spec)
+
+
 #: Law name → its factory.
 LAWS: dict[str, Callable[[Spec], ContactLaw]] = {
     "haff_werner": _haff_werner,
+    "hooke_history": _hooke_history,
+    "hertz_history": _hertz_history,
 }
 
 

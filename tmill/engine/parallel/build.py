@@ -54,10 +54,17 @@ def make_parallel_build(spec: Spec, st: State, parts: StepParts, tr: TransposedL
     has_transpose = tr is not None
     transpose = _make_transpose(spec, st, scan, tr) if has_transpose else None
 
+    keep, carry = parts.neighbours.keep_springs, parts.neighbours.carry_springs
+    springs = keep is not None
+
     @ti.func
     def build(may_sort):
+        if ti.static(springs):
+            keep()
         grid(may_sort)
         verlet()
+        if ti.static(springs):
+            carry()
         if ti.static(has_transpose):
             transpose()
 

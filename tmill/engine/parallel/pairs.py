@@ -47,7 +47,7 @@ def _make_pair_forces(spec: Spec, st: State, f: StepParts, pair_f, pair_p) -> Ca
     law, onset, flag_overlap = f.contact.law, f.contact.onset, f.access.flag_overlap
     radius, mass = st.radius, st.mass
     crossings, clamp = spec.crossing_correction, spec.clamp_normal
-    track = spec.track_dissipation
+    track, history = spec.track_dissipation, f.contact.history > 0
 
     @ti.func
     def pair_forces(i, step):
@@ -66,7 +66,12 @@ def _make_pair_forces(spec: Spec, st: State, f: StepParts, pair_f, pair_p) -> Ca
                 nrm, t, overlap, vn, gt, meff, rj = pair_kinematics(xi, vi, ri, mi, j, d, dist2)
                 fn = 0.0
                 if touching:
-                    fn, ft, pn, pt = law(overlap, vn, gt, meff)
+                    if ti.static(history):
+                        fn, ft, pn, pt, shear = law(overlap, vn, gt, meff, ri * rj / (ri + rj),
+                                                    st.nb_hist[s].dot(t))
+                        st.nb_hist[s] = shear * t  # slot s is grain i's: no other thread's
+                    else:
+                        fn, ft, pn, pt = law(overlap, vn, gt, meff)
                     flag_overlap(step, i, overlap, ti.min(ri, rj), True)
                 if ti.static(crossings):
                     if crossed or ti.static(clamp):  # else onset() is zero
@@ -76,6 +81,11 @@ def _make_pair_forces(spec: Spec, st: State, f: StepParts, pair_f, pair_p) -> Ca
                         fn, pn = fn + dfn, pn + dpn
                 fv = fn * nrm + ft * t
                 fx, fy = fv[0], fv[1]
+            if ti.static(history):
+                if not touching:
+                    h = st.nb_hist[s]
+                    if h[0] != 0.0 or h[1] != 0.0:
+                        st.nb_hist[s] = ti.Vector([0.0, 0.0])
             pair_f[s] = ti.Vector([fx, fy, ft])
             if ti.static(track):
                 pair_p[s] = ti.Vector([pn, pt])

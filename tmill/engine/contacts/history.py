@@ -1,0 +1,82 @@
+"""The tangential spring of LAMMPS's granular history laws, shared by hooke_history and
+hertz_history.
+
+Per contact a shear displacement ξ_t (cm) is kept: at each force evaluation it grows by
+g_t Δt, is projected into the current tangent plane, and gives F_T = −s (k_t ξ_t + m_eff γ_T g_t)
+with s = 1 (Hooke) or √(ξ R_eff) (Hertz). Where |F_T| > μ|F_N| the force is truncated to the
+cap and ξ_t rescaled so that the spring alone, with the same dashpot term, gives the cap:
+ξ_t ← (cap/|F_T|)(ξ_t + m_eff γ_T g_t/k_t) − m_eff γ_T g_t/k_t — exactly LAMMPS's
+``pair gran/hooke/history`` (pair_gran_hooke_history.cpp), in the plane of the discs.
+The normal force is the linear spring–dashpot, scaled by s as well for Hertz.
+"""
+
+# No "from __future__ import annotations": Taichi reads ti.func annotations as objects.
+
+import taichi as ti
+
+from tmill.engine.contacts import ContactLaw
+from tmill.engine.contacts.crossing import make_crossing_correction
+from tmill.engine.spec import Spec
+
+
+def make_history_law(spec: Spec, hertz: bool) -> ContactLaw:
+    """The history law of ``spec`` (Hertz scaling if ``hertz``) as a :class:`ContactLaw` with
+    ``history = 2`` (ξ_t as a 2-vector); see ContactLaw for the arguments."""
+    kn, kt, gamma_n, gamma_t, mu = (spec.stiffness, spec.stiffness_t, spec.gamma_n,
+                                    spec.gamma_t, spec.mu)
+    clamp, tangential, dt = spec.clamp_normal, spec.tangential, spec.dt
+    spring = kt > 0.0
+    inv_kt = 1.0 / kt if spring else 0.0
+
+    @ti.func
+    def normal(xi, vn, meff, scale):
+        fn = scale * (kn * xi - meff * gamma_n * vn)
+        if ti.static(clamp):
+            fn = ti.max(fn, 0.0)
+        # The dashpot's share of the normal power: spring part minus the force, times v_n.
+        return fn, (scale * kn * xi - fn) * vn
+
+    @ti.func
+    def law(xi, vn, gt, meff, reff, shear):
+        scale = 1.0
+        if ti.static(hertz):
+            scale = ti.sqrt(ti.max(xi, 0.0) * reff)
+        fn, pn = normal(xi, vn, meff, scale)
+        ft = 0.0
+        s = shear
+        if ti.static(tangential):
+            s = shear + gt * dt
+            damp = meff * gamma_t * gt
+            if ti.static(spring):
+                ft = -scale * (kt * s + damp)
+            else:
+                ft = -scale * damp
+            cap = mu * ti.abs(fn)
+            mag = ti.abs(ft)
+            if mag > cap:
+                if ti.static(spring):
+                    if s != 0.0:
+                        s = (cap / mag) * (s + damp * inv_kt) - damp * inv_kt
+                        ft *= cap / mag
+                    else:
+                        ft = 0.0
+                else:
+                    ft *= cap / mag
+        # −F_T g_t: the work the tangential force takes from the grains, the part stored in
+        # the spring included (it is returned or lost by the truncation before release).
+        return fn, ft, pn, -ft * gt, s
+
+    @ti.func
+    def normal_law(xi, vn, gt, meff):
+        """The normal force alone, in the memoryless signature the crossing correction
+        evaluates at ξ = 0 (where Hooke's is −m_eff γ_N v_n)."""
+        fn, pn = normal(xi, vn, meff, 1.0)
+        return fn, 0.0, pn, 0.0
+
+    @ti.func
+    def no_onset(xi, xi_prev, touching, crossed, vn, meff):
+        return 0.0, 0.0
+
+    # Hertz's normal force rises from zero as ξ^{3/2} with no jump and no kink to correct.
+    onset = no_onset if hertz else make_crossing_correction(spec, normal_law)
+    return ContactLaw(law=law, onset=onset, history=2)

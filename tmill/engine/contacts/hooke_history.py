@@ -1,0 +1,10 @@
+"""LAMMPS ``pair_style gran/hooke/history``: the linear spring–dashpot normal force and a
+tangential spring with Coulomb truncation (contacts.history)."""
+
+from tmill.engine.contacts import ContactLaw
+from tmill.engine.contacts.history import make_history_law
+from tmill.engine.spec import Spec
+
+
+def make(spec: Spec) -> ContactLaw:
+    return make_history_law(spec, hertz=False)
