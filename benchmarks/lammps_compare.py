@@ -2,7 +2,9 @@
 
     python benchmarks/lammps_compare.py [--sizes 800,12800] [--steps 2000] [--repeats 5]
                                         [--threads 1] [--tmill-step auto|serial|parallel]
-                                        [--skin auto|CM] [--no-physics] [--json F]
+                                        [--model haff_werner|hooke_history|hertz_history]
+                                        [--set KEY=VALUE ...] [--skin auto|CM] [--no-physics]
+                                        [--json F]
 
 For each N (drum scaled to equal fill, as ``tmill bench``) tmill prepares the steady rotating state
 (Ω = 10 rad/s, dt = 5 µs, disc masses; cached like ``tmill bench``), exports that exact state with
@@ -12,6 +14,14 @@ every repeat starts from the same state (tmill restores its checkpoint; LAMMPS r
 deck). tmill's time is the wall time of ``Simulation.run``; LAMMPS' is its "Loop time" (setup
 excluded), both with compile/preparation excluded. Printed: medians, the median of the per-repeat
 ratios LAMMPS/tmill, and the LAMMPS neighbour skin chosen by a short scan (``--skin auto``).
+
+``--model`` picks the contact law (default the paper's ``haff_werner``, LAMMPS ``gran/hooke``;
+``hooke_history`` and ``hertz_history`` are LAMMPS ``gran/hooke/history`` and
+``gran/hertz/history``, at the drum ``fix wall/gran/region hooke/history`` / ``hertz/history``);
+``--set KEY=VALUE`` changes any scene key of the drum (e.g. ``contact.gamma_t=400``; Hertz needs
+its own ``contact.stiffness`` in g/(cm s²)). A data file holds no contact history, so LAMMPS
+starts the history laws from the exported state with every shear spring unloaded while tmill
+keeps its own: their trajectories part at once (the speed is unaffected; statistics agree).
 
 ``--reference-static-wall`` also times LAMMPS with a *static* ``fix wall/gran zcylinder`` wall: not
 the same physics (the drum stops), but the cheapest wall LAMMPS has — a lower bound on its cost.
@@ -78,16 +88,18 @@ def git_commit() -> str:
 # ------------------------------------------------------------------------------------------------
 
 
-def prepared(n: int, arch: str, threads: int | None, step: str = "auto"):
+def prepared(n: int, arch: str, threads: int | None, step: str = "auto",
+             overrides: dict | None = None):
     """(Simulation at the steady rotating state, its checkpoint, preparation seconds).
 
     ``step``: "auto" (the scene's default path), "serial" or "parallel" — the same state,
     restored into a simulation that takes the other path (the checkpoint's scene digest, which
-    covers ``engine.parallel``, re-keyed: the state does not depend on it)."""
+    covers ``engine.parallel``, re-keyed: the state does not depend on it). ``overrides``: scene
+    keys (``--model``, ``--set``) on top of the bench drum."""
     from tmill.bench import speed
     from tmill.engine.simulation import Simulation, scene_digest
 
-    sim, prep = speed.prepared(n, arch, threads,
+    sim, prep = speed.prepared(n, arch, threads, overrides=overrides,
                                log=lambda msg: print("  " + msg, file=sys.stderr, flush=True))
     ckpt = sim.checkpoint()
     want = {"serial": False, "parallel": True}.get(step)
@@ -127,9 +139,11 @@ def static_wall_variant(deck_dir: Path) -> Path:
     out = []
     for ln in text:
         if ln.startswith("fix             drum "):
-            law = ln.split("hooke ", 1)[1].split(" region")[0]
+            # fix drum all wall/gran/region STYLE ARGS... region drum
+            words = ln.split()
+            law = " ".join(words[4:words.index("region")])
             radius = next(t.split()[5] for t in text if t.startswith("region          drum"))
-            ln = f"fix             drum all wall/gran hooke {law} zcylinder {radius}"
+            ln = f"fix             drum all wall/gran {law} zcylinder {radius}"
         out.append(ln)
     (deck_dir / "in.static").write_text("\n".join(out) + "\n")
     return deck_dir / "in.static"
@@ -148,7 +162,8 @@ def tune_skin(sim, lmp: str, work: Path, steps: int) -> tuple[float, list[tuple[
 
 
 def speed(n: int, args, lmp: str, work: Path) -> dict:
-    sim, ckpt, prep = prepared(n, args.arch, args.threads, args.tmill_step)
+    sim, ckpt, prep = prepared(n, args.arch, args.threads, args.tmill_step,
+                               args.scene_overrides)
     steps, rep = args.steps, args.repeats
     tune_steps = max(200, steps // 4)
     if args.skin == "auto":
@@ -201,7 +216,7 @@ def _block_se(x: np.ndarray, blocks: int = 10) -> float:
 
 def physics(args, lmp: str, work: Path) -> dict:
     n = args.physics_n
-    sim, ckpt, _ = prepared(n, args.arch, args.threads)
+    sim, ckpt, _ = prepared(n, args.arch, args.threads, overrides=args.scene_overrides)
     sc = sim.scene
     inertia, omega = sc.inertia, sc.drum_omega
     start = lio.state_of_simulation(sim)
@@ -254,24 +269,31 @@ def physics(args, lmp: str, work: Path) -> dict:
         row["rel_diff"] = (b - a) / abs(a) if a else float("nan")
         stats[key] = row
     balance = {who: mass * sc.gravity.g * stats["x_cm"][who][0] for who in ("tmill", "lammps")}
-    # (3) head-on restitution of two discs
-    head = head_on(lmp, work / "head_on", arch=args.arch, threads=args.threads)
+    # (3) head-on restitution of two discs, with the drum's normal law
+    head = head_on(lmp, work / "head_on", arch=args.arch, threads=args.threads,
+                   contact=sc.contact)
     return {"n": n, "time_s": total * sc.dt, "samples": total // every, "every": every,
             "divergence": diverge, "stats": stats, "torque_from_x_cm": balance,
             "head_on": head, "wall_seconds": {"tmill": t_t, "lammps": t_l},
             "lammps_version": lrun.log.splitlines()[0] if lrun.log else ""}
 
 
-def head_on_scene(dt: float = 5e-6, radius: float = 0.05, v0: float = 10.0, clamp: bool = False):
-    """Two equal discs approaching head-on at relative speed v0, about to touch; no gravity."""
+def head_on_scene(dt: float = 5e-6, radius: float = 0.05, v0: float = 10.0, clamp: bool = False,
+                  contact=None):
+    """Two equal discs approaching head-on at relative speed v0, about to touch; no gravity.
+    ``contact``: a ContactSection whose model and normal law to take (default the paper's)."""
     from tmill.scene import load_scene
 
     gap = 0.37 * v0 * dt  # touch within the first step, between steps
+    law = {"mu": 0.0, "clamp_normal": clamp}
+    if contact is not None:
+        law.update(model=contact.model, stiffness=contact.stiffness, gamma_n=contact.gamma_n,
+                   clamp_normal=contact.clamp_normal)
     return load_scene({
         "name": "head-on",
         "grains": {"positions": [[-radius - gap / 2, 0.0], [radius + gap / 2, 0.0]],
                    "radii": [radius, radius], "velocities": [[v0 / 2, 0.0], [-v0 / 2, 0.0]]},
-        "contact": {"mu": 0.0, "clamp_normal": clamp},
+        "contact": law,
         "gravity": {"g": 0.0},
         "integrator": {"dt": dt},
         "run": {"settle_time": 0.0, "spinup_time": 0.0, "measure_time": 0.0,
@@ -281,7 +303,8 @@ def head_on_scene(dt: float = 5e-6, radius: float = 0.05, v0: float = 10.0, clam
 
 def head_on(lmp: str, where: Path, steps: int = 100, arch: str = "cpu", threads: int | None = None,
             **kw) -> dict:
-    """Restitution e = −Δv_after/Δv_before of the head-on pair in both codes, and the exact one."""
+    """Restitution e = −Δv_after/Δv_before of the head-on pair in both codes, and the exact one
+    (linear spring–dashpot; NaN for Hertz, which has no closed form here)."""
     from tmill.engine.simulation import Simulation
     from tmill.validation.exact import HeadOn
 
@@ -298,8 +321,11 @@ def head_on(lmp: str, where: Path, steps: int = 100, arch: str = "cpu", threads:
     lx.run_lammps(where, lmp)
     f = lx.read_dump(where / "traj.dump")[-1][1]
     e_l = float(f["vx"][1] - f["vx"][0]) / v0
-    return {"tmill": e_t, "lammps": e_l, "exact": exact.restitution(sc.contact.clamp_normal),
-            "dt": sc.dt, "steps_per_contact": exact.contact_time() / sc.dt}
+    nan = float("nan")
+    hertz = sc.contact.hertz
+    return {"tmill": e_t, "lammps": e_l,
+            "exact": nan if hertz else exact.restitution(sc.contact.clamp_normal),
+            "dt": sc.dt, "steps_per_contact": nan if hertz else exact.contact_time() / sc.dt}
 
 
 # ------------------------------------------------------------------------------------------------
@@ -362,6 +388,12 @@ def main() -> int:
     ap.add_argument("--tmill-step", choices=("auto", "serial", "parallel"), default=None,
                     help="tmill's step: the scene default (auto), or forced; default serial with "
                          "--threads 1 (the parallel step is for several threads), else auto")
+    ap.add_argument("--model", choices=tuple(lio.STYLES), default="haff_werner",
+                    help="contact law of the drum (default the paper's haff_werner = LAMMPS "
+                         "gran/hooke; hooke_history, hertz_history = gran/hooke/history, "
+                         "gran/hertz/history)")
+    ap.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                    help="change a scene key of the drum, e.g. contact.gamma_t=400 (repeatable)")
     ap.add_argument("--skin", default="auto", help="LAMMPS neighbour skin in cm, or 'auto' (scan)")
     ap.add_argument("--reference-static-wall", action="store_true",
                     help="also time LAMMPS with a static zcylinder wall (lower bound)")
@@ -375,6 +407,14 @@ def main() -> int:
     args = ap.parse_args()
     if args.tmill_step is None:
         args.tmill_step = "serial" if args.threads == 1 else "auto"
+    from tmill.scene import parse_override
+
+    try:
+        args.scene_overrides = {"contact.model": args.model,
+                                **dict(parse_override(o) for o in args.overrides)}
+    except TmillError as exc:
+        print(f"lammps_compare: {exc}", file=sys.stderr)
+        return 2
     lmp = lx.find_lmp()
     if lmp is None:
         print(f"lammps_compare: {lx.INSTALL_HINT}", file=sys.stderr)
@@ -386,8 +426,9 @@ def main() -> int:
         return 2
     sizes = [int(s) for s in args.sizes.split(",") if s.strip()]
     when = datetime.datetime.now().astimezone().strftime("%Y-%m-%d %H:%M %Z")
+    law = ", ".join(f"{k}={v}" for k, v in args.scene_overrides.items())
     header = (f"tmill vs LAMMPS — paper drum, Ω = 10 rad/s, dt = 5 µs, {args.steps} steps × "
-              f"{args.repeats} interleaved repeats\n{when}; {machine()}\n"
+              f"{args.repeats} interleaved repeats; {law}\n{when}; {machine()}\n"
               f"tmill {git_commit()} (arch {args.arch}, threads {args.threads}, step "
               f"{args.tmill_step}); "
               f"{info['version']} ({lmp}, 1 core)")

@@ -138,19 +138,50 @@ def observables(scene: SceneConfig, state: ExportState, inertia: np.ndarray,
     ``inertia`` (N,) g cm²; ``drum_omega`` (rad/s) is the drum's speed at this state (0 while
     settling). Returns kinetic energies (erg), the mean grain pressure ⟨P_i⟩ (P_i = Σ F_N over all
     contacts, dyn), the torque of the drum on the grains about the axis (dyn cm, CCW positive), the
-    number of grain–grain and wall contacts and the centre of mass (cm).
+    number of grain–grain and wall contacts and the centre of mass (cm). The history laws' friction
+    depends on each contact's shear displacement, which a state does not hold, so for them the
+    torque is left out (in steady state it equals M g ⟨x_cm⟩).
+    """
+    pos, vel = np.asarray(state.position, float), np.asarray(state.velocity, float)
+    w, m = np.asarray(state.spin, float), state.mass
+    pressure, counts, torque = grain_pressure(scene, state, drum_omega)
+    mtot = float(np.sum(m))
+    out = {
+        "kinetic_translational": 0.5 * float(np.sum(m * np.sum(vel**2, axis=1))),
+        "kinetic_rotational": 0.5 * float(np.sum(inertia * w**2)),
+        "mean_pressure": float(np.mean(pressure)),
+        "wall_torque": torque,
+        "grain_contacts": counts[0],
+        "wall_contacts": counts[1],
+        "x_cm": float(np.sum(m * pos[:, 0]) / mtot),
+        "y_cm": float(np.sum(m * pos[:, 1]) / mtot),
+    }
+    if scene.contact.history:
+        del out["wall_torque"]
+    return out
+
+
+def grain_pressure(scene: SceneConfig, state: ExportState,
+                   drum_omega: float) -> tuple[np.ndarray, tuple[int, int], float]:
+    """(P_i (N,) dyn, (grain–grain contacts, grains on the drum), drum torque on the grains in
+    dyn cm) of a state: P_i = Σ F_N over the grain's contacts with the scene's normal law (the
+    history laws' normal force is that of gran/hooke, Hertz times √(ξ R_eff), R_eff = R_i for a
+    wall, tmill's convention). The torque is NaN for the history laws (see :func:`observables`).
     """
     from tmill.neighbours_np import pairs_within
 
     c = scene.contact
     pos, vel = np.asarray(state.position, float), np.asarray(state.velocity, float)
-    w, rad, m = np.asarray(state.spin, float), np.asarray(state.radius, float), state.mass
+    rad, m = np.asarray(state.radius, float), state.mass
     pressure = np.zeros(len(rad))
     i, j, d = pairs_within(pos, rad, 0.0)
     nvec = (pos[i] - pos[j]) / d[:, None]
     meff = m[i] * m[j] / (m[i] + m[j])
     vn = np.sum((vel[i] - vel[j]) * nvec, axis=1)
-    fn = c.stiffness * (rad[i] + rad[j] - d) - meff * c.gamma_n * vn
+    xi = rad[i] + rad[j] - d
+    fn = c.stiffness * xi - meff * c.gamma_n * vn
+    if c.hertz:
+        fn *= np.sqrt(np.maximum(xi, 0.0) * rad[i] * rad[j] / (rad[i] + rad[j]))
     if c.clamp_normal:
         fn = np.maximum(fn, 0.0)
     np.add.at(pressure, i, fn)
@@ -158,24 +189,14 @@ def observables(scene: SceneConfig, state: ExportState, inertia: np.ndarray,
     torque, n_wall = 0.0, 0
     if scene.mill is not None:
         torque, n_wall = _drum_contacts(c, scene.mill.radius, state, drum_omega, pressure)
-    mtot = float(np.sum(m))
-    return {
-        "kinetic_translational": 0.5 * float(np.sum(m * np.sum(vel**2, axis=1))),
-        "kinetic_rotational": 0.5 * float(np.sum(inertia * w**2)),
-        "mean_pressure": float(np.mean(pressure)),
-        "wall_torque": torque,
-        "grain_contacts": int(np.count_nonzero(d < rad[i] + rad[j])),
-        "wall_contacts": n_wall,
-        "x_cm": float(np.sum(m * pos[:, 0]) / mtot),
-        "y_cm": float(np.sum(m * pos[:, 1]) / mtot),
-    }
+    return pressure, (int(np.count_nonzero(xi > 0)), n_wall), torque
 
 
 def _drum_contacts(c: ContactSection, big_r: float, state: ExportState, drum_omega: float,
                    pressure: np.ndarray) -> tuple[float, int]:
     """The drum's contacts (drum radius ``big_r`` cm, turning at ``drum_omega`` rad/s): adds their
     normal forces to ``pressure`` (N,) dyn in place; returns (torque on the grains in dyn cm, CCW
-    positive; number of grains touching the drum)."""
+    positive, NaN for the history laws; number of grains touching the drum)."""
     pos, vel = np.asarray(state.position, float), np.asarray(state.velocity, float)
     w, rad, m = np.asarray(state.spin, float), np.asarray(state.radius, float), state.mass
     rr = np.hypot(pos[:, 0], pos[:, 1])
@@ -187,13 +208,18 @@ def _drum_contacts(c: ContactSection, big_r: float, state: ExportState, drum_ome
     tw = np.stack([-nw[:, 1], nw[:, 0]], axis=1)
     vwall = drum_omega * big_r * np.stack([-u[:, 1], u[:, 0]], axis=1)
     rel = vel[k] - vwall
-    fnw = c.stiffness * (rr[k] + rad[k] - big_r) - m[k] * c.gamma_n * np.sum(rel * nw, axis=1)
+    xi = rr[k] + rad[k] - big_r
+    fnw = c.stiffness * xi - m[k] * c.gamma_n * np.sum(rel * nw, axis=1)
+    if c.hertz:
+        fnw *= np.sqrt(xi * rad[k])
     if c.clamp_normal:
         fnw = np.maximum(fnw, 0.0)
+    np.add.at(pressure, k, fnw)
+    if c.history:
+        return float("nan"), int(k.size)
     g_t = np.sum(rel * tw, axis=1) - rad[k] * w[k]
     cap = c.mu * np.abs(fnw)
     ft = np.clip(-m[k] * c.gamma_t * g_t, -cap, cap)
     force = fnw[:, None] * nw + ft[:, None] * tw
     cp = big_r * u  # contact point on the wall
-    np.add.at(pressure, k, fnw)
     return float(np.sum(cp[:, 0] * force[:, 1] - cp[:, 1] * force[:, 0])), int(k.size)

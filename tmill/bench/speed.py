@@ -14,6 +14,7 @@ import sys
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -43,7 +44,10 @@ class BenchResult:
 CACHE_VERSION = 3
 
 
-def bench_scene(n: int, base: str | Path | None = None) -> Scene:
+def bench_scene(n: int, base: str | Path | None = None,
+                overrides: dict[str, Any] | None = None) -> Scene:
+    """The bench drum at N grains; ``overrides`` (scene keys, e.g. ``contact.model``) apply on
+    top of the sizing."""
     from tmill.paths import scene_path
 
     base = base or scene_path("mill-omega10.toml")
@@ -61,6 +65,7 @@ def bench_scene(n: int, base: str | Path | None = None) -> Scene:
     return load_scene(base, overrides={
         "grains.count": n, "mill.diameter": d, "run.settle_time": settle,
         "run.spinup_time": 0.3, "run.measure_time": 0.0, "engine.guard_overlap": guard,
+        **(overrides or {}),
     })
 
 
@@ -72,16 +77,17 @@ def _cache_dir() -> Path:
 
 
 def prepared(n: int, arch: str = "cpu", threads: int | None = None, use_cache: bool = True,
-             log=None):
+             log=None, overrides: dict[str, Any] | None = None):
     """``(Simulation, prep_seconds)``: the N-grain bench drum at its steady rotating state.
 
     The state is prepared once (settle, then spin up; ``log(msg)`` is told first) and cached
     under ``$TMILL_CACHE/bench`` (default ``~/.cache/tmill``) by scene digest and
-    :data:`CACHE_VERSION`; ``prep_seconds`` is 0 when it came from the cache.
+    :data:`CACHE_VERSION`; ``prep_seconds`` is 0 when it came from the cache. ``overrides``:
+    see :func:`bench_scene` (the digest, hence the cache entry, covers them).
     """
     from tmill.engine.simulation import Simulation, scene_digest
 
-    scene = bench_scene(n)
+    scene = bench_scene(n, overrides=overrides)
     sim = Simulation(scene, arch=arch, threads=threads)
     cache = _cache_dir() / f"n{n}-{scene_digest(scene)}-v{CACHE_VERSION}.npz"
     if use_cache and cache.exists():

@@ -13,9 +13,13 @@ m = 4/3ρπR³, I = 2/5mR² (``sphere``)  ``set type 1 density ρ``, ``fix nve/s
 F_N = Yξ − m_eff γ_N v_n              ``pair_style gran/hooke Y 0 γ_N γ_T μ 1``: kn = Y, no
 F_T = −sgn(g_t) min(m_eff γ_T|g_t|,   tangential spring (gran/hooke keeps no shear history),
 μ|F_N|), lever arm R                  gamma_n, gamma_t multiplied by m_eff, Coulomb cap xmu|F_N|
+(``model = "haff_werner"``)
+``model = "hooke_history"``           ``pair_style gran/hooke/history Y k_t γ_N γ_T μ 1``
+``model = "hertz_history"``           ``pair_style gran/hertz/history k_n k_t γ_N γ_T μ 1``
 clamp_normal = true                   ``limit_damping`` on the pair style and the wall
 drum: circle D/2, m_eff = m_i,        ``region drum cylinder z 0 0 D/2 -INF INF side in rotate
 surface speed ΩD/2 CCW                v_theta 0 0 0 0 0 1`` + ``fix wall/gran/region hooke ...``
+                                      (``hooke/history``, ``hertz/history``: the same six numbers)
 straight wall (point, normal)         ``region plane px py 0 nx ny 0 side in`` + the same fix
 gravity g along −y                    ``fix gravity g vector 0 -1 0``
 ====================================  ==========================================================
@@ -44,7 +48,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from tmill.errors import OutputError, TmillError
+from tmill.errors import OutputError, SceneError, TmillError
 
 if TYPE_CHECKING:
     from tmill.engine.simulation import Simulation
@@ -184,7 +188,7 @@ def input_deck(scene: SceneConfig, state: ExportState, steps: int, *, skin: floa
     skin = default_skin(np.asarray(state.radius, float)) if skin is None else float(skin)
     if not skin > 0:
         raise TmillError("the neighbour skin must be > 0")
-    law = _contact_law(scene.contact)
+    law = contact_law(scene.contact)
     start = max(1, int(state.step))  # a rotating region reports Ω = 0 at timestep 0
     out = _setup(scene, state, start, law, skin, data_name, title)
     out += _boundaries(scene, law)
@@ -193,14 +197,62 @@ def input_deck(scene: SceneConfig, state: ExportState, steps: int, *, skin: floa
     return "\n".join(out) + "\n"
 
 
-def _contact_law(c: ContactSection) -> str:
-    """The arguments of ``pair_style gran/hooke`` (and of the wall fixes): kn kt gamma_n gamma_t
-    xmu dampflag; gran/hooke has no tangential spring, so kt = 0 is unused."""
+#: tmill's contact model → (LAMMPS pair style, wall style of ``fix wall/gran/region``, the law in
+#: the deck's comment). The parameters map one to one in ``units cgs`` (docs/lammps.md).
+STYLES = {
+    "haff_werner": ("gran/hooke", "hooke",
+                    "F_N = Y xi - m_eff gamma_N v_n; F_T = -sign(g_t) min(m_eff gamma_T |g_t|, "
+                    "mu |F_N|)"),
+    "hooke_history": ("gran/hooke/history", "hooke/history",
+                      "F_N = Y xi - m_eff gamma_N v_n; F_T = -(k_t s + m_eff gamma_T g_t), "
+                      "|F_T| <= mu |F_N| (s: shear displacement, rescaled at the cap)"),
+    "hertz_history": ("gran/hertz/history", "hertz/history",
+                      "the gran/hooke/history forces times sqrt(xi R_i R_j/(R_i+R_j)); walls: "
+                      "tmill sqrt(xi R_i), LAMMPS' drum adds its curvature (docs/lammps.md)"),
+}
+#: LAMMPS' upper bound on xmu (pair_style gran/*: "between 0.0 and 1.0e4").
+LAMMPS_MAX_XMU = 1.0e4
+
+
+@dataclass(frozen=True)
+class ContactLaw:
+    """The LAMMPS form of a ``[contact]`` section: ``pair`` and ``wall`` style names, ``args``
+    (kn kt gamma_n gamma_t xmu dampflag [limit_damping], cgs: g/s² and 1/s, for Hertz
+    g/(cm s²) and 1/(cm s)), and the force law as a comment."""
+
+    pair: str
+    wall: str
+    args: str
+    comment: str
+
+
+def contact_law(c: ContactSection) -> ContactLaw:
+    """The LAMMPS pair style and wall style of ``c`` with their six arguments.
+
+    haff_werner is gran/hooke, which has no tangential spring: kt = 0 is unused there. The
+    history laws write k_t (``contact.kt``, default 2/7 of the normal stiffness) and γ_T as the
+    tangential dashpot; tmill's numbers are LAMMPS' numbers in cgs, Hertz included (both scale
+    the Hookean forces by √(ξ R_eff)).
+    """
+    if c.model not in STYLES:
+        raise SceneError("contact.model", f"{c.model!r} has no LAMMPS counterpart here; "
+                         f"choose one of {', '.join(STYLES)}")
+    if c.mu > LAMMPS_MAX_XMU:
+        raise SceneError("contact.mu", f"{c.mu:g} exceeds LAMMPS' bound on xmu "
+                         f"({LAMMPS_MAX_XMU:g}); the deck cannot carry it")
+    if c.history and c.tangential and c.kt == 0.0:
+        # LAMMPS divides by kt when it rescales the shear displacement at the Coulomb cap.
+        raise SceneError("contact.stiffness_t", "0 cannot be exported: LAMMPS' history styles "
+                         "divide by k_t at the Coulomb cap (NaN); give k_t > 0, or use "
+                         "model = \"haff_werner\" for a pure dashpot")
+    pair, wall, comment = STYLES[c.model]
+    kt = _num(c.kt) if c.history else "0"
     limit = " limit_damping" if c.clamp_normal else ""
-    return f"{_num(c.stiffness)} 0 {_num(c.gamma_n)} {_num(c.gamma_t)} {_num(c.mu)} 1{limit}"
+    args = f"{_num(c.stiffness)} {kt} {_num(c.gamma_n)} {_num(c.gamma_t)} {_num(c.mu)} 1{limit}"
+    return ContactLaw(pair, wall, args, comment)
 
 
-def _setup(scene: SceneConfig, state: ExportState, start: int, law: str, skin: float,
+def _setup(scene: SceneConfig, state: ExportState, start: int, law: ContactLaw, skin: float,
            data_name: str, title: str) -> list[str]:
     """Header, units, atoms and their masses, time step, the pair law and the neighbour list."""
     rho = _num(scene.grains.density)
@@ -221,8 +273,8 @@ def _setup(scene: SceneConfig, state: ExportState, start: int, law: str, skin: f
         f"reset_timestep  {start}",
         f"timestep        {_num(scene.integrator.dt)}",
         "",
-        "# F_N = Y xi - m_eff gamma_N v_n; F_T = -sign(g_t) min(m_eff gamma_T |g_t|, mu |F_N|)",
-        f"pair_style      gran/hooke {law}",
+        f"# {law.comment}",
+        f"pair_style      {law.pair} {law.args}",
         "pair_coeff      * *",
         f"neighbor        {_num(skin)} bin",
         "neigh_modify    delay 0 every 1 check yes",
@@ -230,7 +282,7 @@ def _setup(scene: SceneConfig, state: ExportState, start: int, law: str, skin: f
     ]
 
 
-def _boundaries(scene: SceneConfig, law: str) -> list[str]:
+def _boundaries(scene: SceneConfig, law: ContactLaw) -> list[str]:
     """The drum (a rotating region, its angle set per run by :func:`_runs`), the straight walls
     and gravity."""
     out = []
@@ -240,13 +292,14 @@ def _boundaries(scene: SceneConfig, law: str) -> list[str]:
             "variable        theta equal 0.0",
             f"region          drum cylinder z 0 0 {_num(scene.mill.radius)} INF INF side in "
             "rotate v_theta 0 0 0 0 0 1",
-            f"fix             drum all wall/gran/region hooke {law} region drum",
+            f"fix             drum all wall/gran/region {law.wall} {law.args} region drum",
         ]
     for k, w in enumerate(scene.walls):
         (px, py), (nx, ny) = w.point, w.normal
         out += [f"region          wall{k} plane {_num(px)} {_num(py)} 0 {_num(nx)} {_num(ny)} 0 "
                 "side in",
-                f"fix             wall{k} all wall/gran/region hooke {law} region wall{k}"]
+                f"fix             wall{k} all wall/gran/region {law.wall} {law.args} "
+                f"region wall{k}"]
     if scene.gravity.g > 0:
         out.append(f"fix             gravity all gravity {_num(scene.gravity.g)} vector 0 -1 0")
     return out
@@ -274,8 +327,10 @@ def _integration(scene: SceneConfig, thermo_every: int, dump_every: int,
 def _runs(scene: SceneConfig, state: ExportState, steps: int, start: int,
           snapshots: tuple[int, ...]) -> list[str]:
     """The ``run`` commands: the schedule's phases of constant drum speed from the state's step,
-    cut at the snapshot steps (forces are a function of the state, so splitting a run changes
-    nothing)."""
+    cut at the snapshot steps. A cut is all but invisible: the setup of each ``run`` evaluates the
+    forces again, the dashpots with full-step instead of half-step velocities for that one step
+    (an oblique collision cut mid-contact moved by 4e-7 of its speed), and without incrementing
+    the history laws' shear displacement."""
     cuts = sorted({int(k) for k in snapshots if 0 < int(k) <= steps})
     out = []
     step = start
@@ -313,10 +368,13 @@ def write_deck(out_dir: str | os.PathLike, scene: SceneConfig, state: ExportStat
                 raise OutputError(f"{p} exists; use --overwrite to replace it or choose another "
                                   "--out directory")
     title = scene.name if title is None else title
+    # both texts first: a scene LAMMPS cannot take is refused before anything is written
+    deck_text = input_deck(scene, state, steps, title=title, **deck_options)
+    data_text = data_file(scene, state, title)
     try:
         out.mkdir(parents=True, exist_ok=True)
-        dat.write_text(data_file(scene, state, title))
-        deck.write_text(input_deck(scene, state, steps, title=title, **deck_options))
+        dat.write_text(data_text)
+        deck.write_text(deck_text)
     except OSError as exc:
         raise OutputError(f"cannot write into {out} ({exc.strerror})") from None
     return deck, dat
