@@ -124,8 +124,9 @@ def test_unlisted_pairs_mix_series_and_geometric():
     assert s.pair_contact(ball, ball).stiffness == 4e7
     assert s.pair_contact(ball, wall) == bo  # the wall's material is [contact]'s
     assert all(s.pair_contact(a, b).model == s.contact.model for a in range(3) for b in range(2))
-    with pytest.raises(ValueError, match="wall–wall"):
-        s.pair_contact(wall, wall)
+    # Walls never touch; the entry is there so that a full table can be built.
+    ww = s.pair_contact(wall, wall)
+    assert (ww.stiffness, ww.gamma_n, ww.mu, ww.kt) == (1e7, 800.0, 0.8, s.contact.kt)
     with pytest.raises(IndexError):
         s.pair_contact(0, 3)
 

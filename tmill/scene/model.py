@@ -334,7 +334,9 @@ class SceneConfig:
         indices, with ``len(species)`` for the walls' material. Without species, 0 (the grains)
         and 1 (the walls) both give ``contact``. ``model`` and ``clamp_normal`` are always
         ``contact``'s; with species ``stiffness_t`` is resolved (a float). The values come from
-        ``[[contact_pairs]]``, else the ``contact_mixing`` rule (docs/model.md)."""
+        ``[[contact_pairs]]``, else the ``contact_mixing`` rule (docs/model.md). Walls never
+        touch each other; the wall–wall entry is the walls' material with itself (``contact``'s
+        values), so that a full (S+1)² table can be built."""
         n = len(self.materials)
         for k in (a, b):
             if not 0 <= int(k) < n:
@@ -342,10 +344,7 @@ class SceneConfig:
                                  f"({', '.join(self.materials)})")
         if not self.species:
             return self.contact
-        key = (min(int(a), int(b)), max(int(a), int(b)))
-        if key not in self._pair_laws:
-            raise ValueError("walls do not touch each other: no wall–wall contact law")
-        return self._pair_laws[key]
+        return self._pair_laws[min(int(a), int(b)), max(int(a), int(b))]
 
     def to_dict(self) -> dict[str, Any]:
         """The resolved scene as a TOML-shaped dict (every key, defaults filled in)."""

@@ -220,16 +220,14 @@ def _pair_values(config: SceneConfig, a: int, b: int,
 
 
 def pair_laws(config: SceneConfig) -> dict[tuple[int, int], ContactSection]:
-    """The law of every pair (a, b), a ≤ b, of a scene with species (the wall–wall pair left
-    out)."""
+    """The law of every pair (a, b), a ≤ b, of a scene with species (wall–wall included, as the
+    walls' material with itself)."""
     names = [s.name for s in config.species] + [WALL]
     listed = {frozenset(p.between): p for p in config.contact_pairs}
     wall = len(config.species)
     out: dict[tuple[int, int], ContactSection] = {}
     for a in range(wall + 1):
         for b in range(a, wall + 1):
-            if a == b == wall:
-                continue
             if a == b:
                 out[a, b] = _law(config, _values(config, a))
             else:
