@@ -49,9 +49,21 @@ G = 981.0
 D = 8.0
 
 
-def scene(omega: float = 2.0, dt: float = 0.01) -> SceneConfig:
-    return resolve({"name": "synthetic", "mill": {"diameter": D, "omega": omega},
-                    "gravity": {"g": G}, "integrator": {"dt": dt}, "walls": []})
+def scene(omega: float = 2.0, dt: float = 0.01, species: list[dict] | None = None) -> SceneConfig:
+    """The synthetic runs' scene; ``species``: [[species]] tables (name, count, radius)."""
+    raw = {"name": "synthetic", "mill": {"diameter": D, "omega": omega}, "gravity": {"g": G},
+           "integrator": {"dt": dt}, "walls": []}
+    if species:
+        raw["species"] = species
+    return resolve(raw)
+
+
+def species_tables(radius: np.ndarray, species: np.ndarray,
+                   names: tuple[str, ...] = ("ball", "ore")) -> list[dict]:
+    """[[species]] tables matching grains of ``radius`` (N,) and species index ``species`` (N,)."""
+    return [{"name": names[k], "count": int(np.sum(species == k)),
+             "radius": [float(radius[species == k].min()), float(radius[species == k].max())]}
+            for k in range(int(species.max()) + 1)]
 
 
 def contacts_of(pairs, fn, wall=()) -> Contacts:
@@ -73,14 +85,20 @@ def write_run(
     contacts: bool = True,
     quantities: tuple[str, ...] = ("position", "velocity", "angle", "omega", "pressure"),
     dt: float = 0.01,
+    species: np.ndarray | None = None,
 ) -> Path:
     """Write a synthetic run file. Each frame dict has position, pressure, pairs, fn and
-    optionally velocity, omega, wall_torque, wall_work, kinetic_energy."""
+    optionally velocity, omega, wall_torque, wall_work, kinetic_energy. ``species`` (N,): each
+    grain's species index (species "ball", "ore", ... in the scene), None for one material."""
     n = len(radius)
     mass = np.full(n, 1.0) if mass is None else mass
     inertia = 0.5 * mass * radius ** 2
-    w = RunWriter(path, RunMeta(scene=scene(omega, dt)),
-                  static={"radius": radius, "mass": mass, "inertia": inertia},
+    static = {"radius": radius, "mass": mass, "inertia": inertia}
+    tables = None
+    if species is not None:
+        static["species"] = np.asarray(species, dtype=np.int32)
+        tables = species_tables(radius, static["species"])
+    w = RunWriter(path, RunMeta(scene=scene(omega, dt, tables)), static=static,
                   quantities=quantities, contacts=contacts)
     for k, fr in enumerate(frames):
         frame = Frame(

@@ -186,8 +186,10 @@ def _new_writer(scene: Scene, out: Path, overwrite: bool, arch: str,
     outq = scene.output
     quantities = tuple(q for q in ("position", "velocity", "angle", "omega", "pressure")
                        if q in ("position", "pressure") or getattr(outq, q))
-    return RunWriter(out, meta, {"radius": scene.radius, "mass": scene.mass,
-                                 "inertia": scene.inertia},
+    static = {"radius": scene.radius, "mass": scene.mass, "inertia": scene.inertia}
+    if scene.species:  # files of one material keep the datasets they always had
+        static["species"] = scene.species_id
+    return RunWriter(out, meta, static,
                      quantities=quantities, contacts=outq.contacts, overwrite=overwrite,
                      versions={"tmill": __version__, "taichi": ti.__version__})
 

@@ -50,6 +50,10 @@ GRAIN_SERIES: dict[str, tuple[tuple[int, ...], str, str]] = {
 }
 #: Time-independent grain arrays (N,): name -> unit.
 GRAIN_STATIC: dict[str, str] = {"radius": LENGTH, "mass": MASS, "inertia": INERTIA}
+#: H5MD's per-particle ``species`` element (N,) int32, time-independent: each grain's index into
+#: the scene's ``[[species]]``. Written only for scenes with species (files of one material keep
+#: the datasets they had before), read as zeros where absent.
+SPECIES = "species"
 #: Scalar time series under /observables: name -> unit.
 OBSERVABLES: dict[str, str] = {
     "drum_omega": ANGULAR_VELOCITY,

@@ -15,9 +15,7 @@ import json
 import os
 import resource
 from collections.abc import Iterator
-from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 import h5py
 import numpy as np
@@ -31,31 +29,15 @@ from tmill.io.h5md import (
     GRAIN_STATIC,
     GRAINS,
     OBSERVABLES,
+    SPECIES,
     conform,
 )
+from tmill.io.parameters import FORMAT_NAME, RunMeta, write_parameters
+from tmill.io.parameters import scene_json as scene_json  # re-exported: callers import it here
 from tmill.scene import SceneConfig, resolve
-
-FORMAT_NAME = "tmill-run"
-FORMAT_VERSION = 1
 
 #: Frames per chunk of the per-frame scalar datasets.
 FRAME_CHUNK = 256
-
-
-@dataclass
-class RunMeta:
-    """What a run file records about how it was made: the resolved scene (stored as JSON, its
-    absent tables dropped), the TOML text it came from, and JSON-serialisable extras."""
-
-    scene: SceneConfig
-    scene_source: str = ""
-    extra: dict[str, Any] = field(default_factory=dict)
-
-
-def scene_json(scene: SceneConfig) -> str:
-    """The scene as the run file stores it: the resolved dict without absent tables."""
-    stored = {k: v for k, v in scene.to_dict().items() if v is not None}
-    return json.dumps(stored, sort_keys=True)
 
 
 def check_writable(path: Path, overwrite: bool) -> None:
@@ -69,28 +51,13 @@ def check_writable(path: Path, overwrite: bool) -> None:
         raise OutputError(f"{path}: directory {parent} is not writable; choose another --out")
 
 
-def _write_parameters(f: h5py.File, meta: RunMeta, versions: dict[str, str]) -> None:
-    """tmill's /parameters: the format tag, the scene, the versions and the run's status."""
-    params = f.create_group("parameters")
-    params.attrs["format"] = FORMAT_NAME
-    params.attrs["format_version"] = FORMAT_VERSION
-    params.attrs["scene_json"] = scene_json(meta.scene)
-    params.attrs["scene_name"] = meta.scene.name
-    params.attrs["scene_source"] = meta.scene_source
-    params.attrs["seed"] = int(meta.scene.grains.seed)
-    params.attrs["dt"] = float(meta.scene.dt)
-    for k, v in versions.items():
-        params.attrs[f"{k}_version"] = v
-    params.attrs["extra_json"] = json.dumps(meta.extra, sort_keys=True)
-    params.attrs["status"] = "running"
-
-
 class RunWriter:
     """Appends frames to a new run file.
 
     ``quantities`` names the per-grain series to record (``position`` and ``pressure`` always);
     ``contacts`` says whether to record the contact list. ``static`` holds time-independent grain
-    arrays ``radius``, ``mass``, ``inertia`` (N,). Use as a context manager or call :meth:`close`.
+    arrays ``radius``, ``mass``, ``inertia`` (N,) and, for scenes with species, ``species`` (N,)
+    int. Use as a context manager or call :meth:`close`.
     """
 
     def __init__(
@@ -121,10 +88,12 @@ class RunWriter:
                 f"{self.path}: cannot create ({exc.strerror or exc}); check the path"
             ) from None
         versions = versions or {}
-        _write_parameters(self._f, meta, versions)
+        write_parameters(self._f, meta, versions)
         grains = self._f.create_group(GRAINS)
         for name in GRAIN_STATIC:
             grains.create_dataset(name, data=np.asarray(static[name], dtype=np.float64))
+        if SPECIES in static:
+            grains.create_dataset(SPECIES, data=np.asarray(static[SPECIES], dtype=np.int32))
         self._frames = 0
         self._create_series(grains, n)
         self._contacts: dict[str, h5py.Dataset] = {}
@@ -408,6 +377,9 @@ class RunFile:
         self.radius = grains["radius"][...]
         self.mass = grains["mass"][...]
         self.inertia = grains["inertia"][...]
+        #: (N,) int32 each grain's index into ``scene.species`` (zeros for one material).
+        self.species_id = (np.asarray(grains[SPECIES][...], dtype=np.int32) if SPECIES in grains
+                           else np.zeros(self.radius.shape[0], dtype=np.int32))
         self.drum_diameter = None if self.scene.mill is None else self.scene.mill.diameter
 
     def __len__(self) -> int:
@@ -416,6 +388,11 @@ class RunFile:
     @property
     def n(self) -> int:
         return int(self.radius.shape[0])
+
+    @property
+    def species_names(self) -> tuple[str, ...]:
+        """The species' names by index (:attr:`species_id`); () for a scene of one material."""
+        return tuple(s.name for s in self.scene.species)
 
     @contextlib.contextmanager
     def _reading(self, what: str):
