@@ -39,6 +39,7 @@ from tmill.analysis.accumulators import (
 from tmill.analysis.chains import PAPER_RULE, ChainRule, ForceChains
 from tmill.analysis.fits import block_sem, exponential_fit, linear_fit, spearman
 from tmill.analysis.maps import PressureMaps
+from tmill.analysis.species import SpeciesSplit
 from tmill.analysis.summary import CSV_NAMES, format_summary, json_ready, write_json, write_tables
 from tmill.errors import RunFileError
 from tmill.io.runfile import RunFile
@@ -81,7 +82,7 @@ class RunStatistics:
     per side; ``neighbourhood`` the radius of the P^(av) neighbourhood in mean radii (the paper:
     4); ``start``, ``stop``, ``stride`` select frames; ``min_fit_count`` the smallest chain count
     per length used in the L₀ fit; ``min_chains`` the smallest number of chains of a length used
-    in the max-pressure trend.
+    in the max-pressure trend; ``by_species``: the same split by species (:attr:`species`).
     """
 
     def __init__(
@@ -98,6 +99,7 @@ class RunStatistics:
         stride: int = 1,
         min_fit_count: int = 3,
         min_chains: int = 5,
+        by_species: bool = False,
     ) -> None:
         self.chains = ForceChains(threshold, alignment, criterion)
         self.levels = tuple(float(x) for x in levels)
@@ -107,6 +109,8 @@ class RunStatistics:
         self.start, self.stop, self.stride = int(start), stop, max(1, int(stride))
         self.min_fit_count = int(min_fit_count)
         self.min_chains = int(min_chains)
+        self.by_species = bool(by_species)
+        self.species: SpeciesSplit | None = None
         self.notes: list[str] = []
         self._done = False
 
@@ -153,7 +157,11 @@ class RunStatistics:
         self._ratios = PressureRatios(self.neighbourhood * self.mean_radius)
         self._events = HighPressureEvents(self.high, half)
         self._mill = MillObservables(rf.mass, rf.inertia, recorded)
-        feed = (self._pressure, self._chains, self._ratios, self._events, self._mill)
+        feed = [self._pressure, self._chains, self._ratios, self._events, self._mill]
+        if self.by_species:  # a run of one material is one species, "grains"
+            self.species = SpeciesSplit(rf.species_id, rf.species_names or ("grains",),
+                                        self.fraction_levels, half, self.bins, self.high)
+            feed.append(self.species)
         for t, k in enumerate(frames):
             pos = np.asarray(position[t], dtype=np.float64)
             p = np.asarray(pressure[t], dtype=np.float64)
@@ -448,6 +456,8 @@ class RunStatistics:
             "power_from_wall_work": pw["power_from_wall_work"],
             "notes": list(self.notes),
         }
+        if self.species is not None:
+            out["species"] = self.species.summary()
         return json_ready(out)
 
     def tables(self) -> dict[str, dict[str, np.ndarray]]:
@@ -478,7 +488,8 @@ class RunStatistics:
         hist, edges = np.histogram(self.pressure_ratio, bins=RATIO_EDGES)
         ratio = {"ratio_lo": edges[:-1], "ratio_hi": edges[1:], "count": hist}
         tables = (per_frame, lengths, chains, ratio, self.maps.table())
-        return dict(zip(CSV_NAMES, tables, strict=True))
+        species = self.species.tables() if self.species is not None else {}
+        return {**dict(zip(CSV_NAMES, tables, strict=True)), **species}
 
     def write_csv(self, directory: str | os.PathLike, overwrite: bool = False) -> list[Path]:
         """Write per_frame.csv, chain_lengths.csv, chains.csv, pressure_ratio.csv and maps.csv

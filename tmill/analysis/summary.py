@@ -96,6 +96,8 @@ def _write_table(path: Path, columns: Mapping[str, np.ndarray]) -> None:
 
 
 def _cell(v: Any) -> str:
+    if isinstance(v, str):  # numpy's str_ is a str: species names
+        return str(v)
     if isinstance(v, (np.integer, int)):
         return str(int(v))
     f = float(v)
@@ -106,6 +108,10 @@ def _fmt(v: Any, spec: str = ".4g", unit: str = "") -> str:
     if v is None or (isinstance(v, float) and not math.isfinite(v)):
         return "n/a"
     return f"{v:{spec}}" + (f" {unit}" if unit else "")
+
+
+def _pct(v: float | None) -> float | None:
+    return None if v is None else 100.0 * v
 
 
 def format_summary(s: dict[str, Any]) -> str:
@@ -157,5 +163,11 @@ def format_summary(s: dict[str, Any]) -> str:
         f"({_fmt(s['power_draw_W'], '.3g', 'W')}); from wall work "
         f"{_fmt(s['power_from_wall_work'], '.4g', 'erg/s')}",
     ]
+    for name, sp in (s.get("species") or {}).items():
+        above = ", ".join(f"> {k}: {_fmt(v, '.3f')}" for k, v in sp["fraction_above"].items())
+        lines.append(
+            f"  species {name:<9} {sp['grains']} grains, mean P {_fmt(sp['pressure_mean'], '.4g')}"
+            f" dyn, fraction {above}; {_fmt(_pct(sp['chain_fraction']), '.1f')} % in chains, "
+            f"in {_fmt(_pct(sp['chains_with']), '.1f')} % of the chains")
     lines += [f"  note              {n}" for n in s.get("notes", [])]
     return "\n".join(lines)

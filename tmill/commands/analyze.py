@@ -1,6 +1,6 @@
 """``tmill analyze RUN.h5``: the paper's statistics of one run (summary, JSON, CSV).
 
-    tmill analyze RUN.h5 [--summary FILE.json] [--csv DIR] [--overwrite]
+    tmill analyze RUN.h5 [--summary FILE.json] [--csv DIR] [--overwrite] [--by-species]
                          [--threshold 1000] [--alignment 0.85] [--criterion collinear|printed]
 """
 
@@ -50,11 +50,16 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "ratio histogram, maps) as CSV files into DIR")
     p.add_argument("--overwrite", action="store_true", help="replace existing outputs")
     p.add_argument("--quiet", action="store_true", help="do not print the summary")
+    p.add_argument("--by-species", action="store_true",
+                   help="also split pressures, chain membership and maps by species (the "
+                   "summary's 'species'; with --csv also species.csv and species_maps.csv; a "
+                   "run of one material is one species, 'grains')")
     add_chain_options(p)
     p.set_defaults(func=main)
 
 
 def main(args: argparse.Namespace) -> int:
+    from tmill.analysis.species import SPECIES_CSV_NAMES
     from tmill.analysis.statistics import RunStatistics
     from tmill.analysis.summary import CSV_NAMES, format_summary, refuse_existing, write_json
 
@@ -62,10 +67,11 @@ def main(args: argparse.Namespace) -> int:
     # Refuse before the (possibly long) analysis, not after it.
     if not args.overwrite:
         refuse_existing([summary_path] if summary_path is not None else [])
-        refuse_existing([Path(args.csv) / name for name in CSV_NAMES] if args.csv else [])
+        names = CSV_NAMES + (SPECIES_CSV_NAMES if args.by_species else ())
+        refuse_existing([Path(args.csv) / name for name in names] if args.csv else [])
     rule = chain_rule(args)
     stats = RunStatistics(rule.threshold, rule.alignment, rule.criterion, start=args.start,
-                          stride=args.stride)
+                          stride=args.stride, by_species=args.by_species)
     stats.compute(args.run)
     summary = stats.summary()
     if stats.truncated:
