@@ -98,7 +98,8 @@ def lammps_frames(scene: Scene, where: str | os.PathLike, lmp: str | None = None
     return steps, frames, run.seconds
 
 
-def tmill_frames(scene: Scene, steps: list[int], threads: int = 1) -> tuple[list[Frame], float]:
+def tmill_frames(scene: Scene, steps: list[int],
+                 threads: int | None = 1) -> tuple[list[Frame], float]:
     """The scene in tmill, measured at ``steps``: (frames, wall seconds of the stepping)."""
     from tmill.engine.simulation import Simulation
 
@@ -114,14 +115,16 @@ def tmill_frames(scene: Scene, steps: list[int], threads: int = 1) -> tuple[list
         sim.close()
 
 
-def side_by_side(scene: Scene, where: str | os.PathLike, lmp: str | None = None) -> SideBySide:
+def side_by_side(scene: Scene, where: str | os.PathLike, lmp: str | None = None,
+                 threads: int | None = 1) -> SideBySide:
     """Both codes through the scene's schedule at the same time (LAMMPS in a thread; its
-    subprocess and tmill's kernels each hold a core). ``where``: LAMMPS' working directory."""
+    subprocess and tmill's kernels each hold a core). ``where``: LAMMPS' working directory;
+    ``threads``: tmill's CPU threads (None: whatever Taichi already runs with)."""
     steps = measured_steps(scene)
     with concurrent.futures.ThreadPoolExecutor(1) as pool:
         job = pool.submit(lammps_frames, scene, where, lmp)
         try:
-            t_frames, t_s = tmill_frames(scene, steps)
+            t_frames, t_s = tmill_frames(scene, steps, threads)
         finally:
             l_steps, l_frames, l_s = job.result()
     if l_steps != steps:
