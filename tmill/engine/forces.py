@@ -92,7 +92,7 @@ def _make_pair_geometry(spec: Spec, st: State, access: GrainAccess,
 def _make_grain_forces(spec: Spec, st: State, access: GrainAccess, integ: Integrator,
                        contact: ContactLaw, bounds: Boundaries, listed_pair: Callable,
                        pair_kinematics: Callable) -> Callable:
-    law, onset = contact.law, contact.onset
+    law, onset, pair_index = contact.law, contact.onset, contact.pair_index
     walls_of = bounds.walls_of
     radius, mass = st.radius, st.mass
     crossings, history = spec.crossing_correction, contact.history > 0
@@ -136,13 +136,14 @@ def _make_grain_forces(spec: Spec, st: State, access: GrainAccess, integ: Integr
             if touching:
                 nrm, t, overlap, vn, gt, meff, rj = pair_kinematics(xi, vi, ri, mi, j, d, dist2)
                 fn, ft, pn, pt = 0.0, 0.0, 0.0, 0.0
+                pk = pair_index(i, j)
                 if ti.static(history):
                     fn, ft, pn, pt, shear = law(overlap, vn, gt, meff, ri * rj / (ri + rj),
-                                                st.nb_hist[s].dot(t))
+                                                st.nb_hist[s].dot(t), pk)
                     if ti.static(not rec):
                         st.nb_hist[s] = shear * t
                 else:
-                    fn, ft, pn, pt = law(overlap, vn, gt, meff)
+                    fn, ft, pn, pt = law(overlap, vn, gt, meff, pk)
                 access.flag_overlap(step, i, overlap, ti.min(ri, rj), par)
                 if ti.static(rec):
                     pi += fn
@@ -154,7 +155,8 @@ def _make_grain_forces(spec: Spec, st: State, access: GrainAccess, integ: Integr
                     dp = xpi - st.x_prev[j]
                     dp2 = dp.dot(dp)
                     if dp2 < rsum * rsum:  # touching before too (else: an onset)
-                        dfn, _dpn = onset(overlap, rsum - ti.sqrt(dp2), True, False, vn, meff)
+                        dfn, _dpn = onset(overlap, rsum - ti.sqrt(dp2), True, False, vn, meff,
+                                          pk)
                         fn += dfn
                 f = fn * nrm + ft * t
                 fi += ti.Vector([f[0], f[1], -ri * ft])
@@ -203,7 +205,8 @@ def _make_crossing(st: State, access: GrainAccess, integ: Integrator, contact: C
         nrm, _t, overlap, vn, _gt, meff, _rj = pair_kinematics(xi, vi, ri, mass[i], j, d, dist2)
         dp = st.x_prev[i] - st.x_prev[j]
         overlap_prev = rsum - ti.sqrt(dp.dot(dp))
-        fn, pn = onset(overlap, overlap_prev, dist2 < rsum * rsum, True, vn, meff)
+        fn, pn = onset(overlap, overlap_prev, dist2 < rsum * rsum, True, vn, meff,
+                       contact.pair_index(i, j))
         f = fn * nrm  # normal only: no torque
         # Plain loads and stores, as in grain_forces (the strips step calls this in a
         # parallel loop, where += would be an atomic).

@@ -52,7 +52,7 @@ class StepParts:
 def make_parts(spec: Spec, st: State) -> StepParts:
     access = make_access(spec, st)
     integ = make_integrator(spec, st)
-    contact = make_contact_law(spec)
+    contact = make_contact_law(spec, st)
     bounds = make_boundaries(spec, st, access, contact)
     nb = make_neighbours(spec, st, bounds.near_drum)
     return StepParts(access=access, integrator=integ, contact=contact, boundaries=bounds,

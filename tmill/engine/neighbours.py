@@ -133,7 +133,7 @@ def _make_cell_of(spec: Spec) -> Callable:
 def _make_permute(spec: Spec, st: State) -> Callable:
     n, order = spec.n, st.order
     q, radius = st.q, st.radius
-    history, nb = spec.history, max(1, spec.n_boundaries)
+    history, nb, species = spec.history, max(1, spec.n_boundaries), spec.species
 
     @ti.func
     def permute_into_cell_order(enabled):
@@ -151,6 +151,8 @@ def _make_permute(spec: Spec, st: State) -> Callable:
                                          st.inv_inertia[old]])
             st.x_tmp[k] = st.x_prev[old]
             st.ident_tmp[k] = st.ident[old]
+            if ti.static(species):
+                st.species_tmp[k] = st.species[old]
             if ti.static(history):
                 for b in ti.static(range(nb)):
                     st.wall_hist_tmp[k, b] = st.wall_hist[old, b]
@@ -166,6 +168,8 @@ def _make_permute(spec: Spec, st: State) -> Callable:
             st.inv_inertia[k] = g[3]
             st.x_prev[k] = st.x_tmp[k]
             st.ident[k] = st.ident_tmp[k]
+            if ti.static(species):
+                st.species[k] = st.species_tmp[k]
             if ti.static(history):
                 for b in ti.static(range(nb)):
                     st.wall_hist[k, b] = st.wall_hist_tmp[k, b]

@@ -69,7 +69,7 @@ class Simulation:
         self.scene = scene
         self.spec = make_spec(scene, track_dissipation=track_dissipation, arch=arch)
         self._st = State(self.spec)
-        self._st.load_grains(scene.radius, scene.mass, scene.inertia)
+        self._st.load_grains(scene.radius, scene.mass, scene.inertia, scene.species_id)
         self._k = Kernels(self.spec, self._st)
         if self.spec.parallel:
             from tmill.engine.parallel import ParallelKernels
@@ -330,14 +330,29 @@ class Simulation:
             if self.spec.history:
                 shear2.append(np.sum(walls[sel, hb] ** 2, axis=1))
         x, r = np.concatenate(xi), np.concatenate(reff)
+        k, kt = self._spring_constants(c)
         scale = np.sqrt(np.maximum(x, 0.0) * r) if contact.hertz else np.ones_like(x)
         if contact.hertz:
-            total = float(np.sum(0.4 * contact.stiffness * np.sqrt(r) * np.maximum(x, 0.0)**2.5))
+            total = float(np.sum(0.4 * k * np.sqrt(r) * np.maximum(x, 0.0) ** 2.5))
         else:
-            total = float(np.sum(0.5 * contact.stiffness * x**2))
+            total = float(np.sum(0.5 * k * x**2))
         if shear2:
-            total += float(np.sum(0.5 * contact.kt * scale * np.concatenate(shear2)))
+            total += float(np.sum(0.5 * kt * scale * np.concatenate(shear2)))
         return total
+
+    def _spring_constants(self, c: Contacts) -> tuple[np.ndarray | float, np.ndarray | float]:
+        """Y and k_t of each contact in _elastic's order (grain pairs, then the walls by code),
+        or the scene's two constants with one material."""
+        if not self.spec.species:
+            return self.scene.contact.stiffness, self.scene.contact.kt
+        table = np.array(self.spec.coeffs)
+        m, kind = self.spec.materials, self.scene.species_id
+        grain = c.j >= 0
+        pk = [kind[c.i[grain]] * m + kind[c.j[grain]]]
+        wi, wj = c.i[~grain], c.j[~grain]
+        pk += [kind[wi[wj == code]] * m + m - 1 for code in np.unique(wj)]
+        rows = table[np.concatenate(pk)]
+        return rows[:, 0], rows[:, 1]
 
     # -- checkpoints -------------------------------------------------------------------------
     def checkpoint(self) -> dict[str, Any]:
@@ -370,7 +385,7 @@ class Simulation:
         st = self._st
         slots = np.asarray(ckpt["slots"], dtype=np.int32)
         sc = self.scene
-        st.load_grains(sc.radius, sc.mass, sc.inertia, ident=slots)
+        st.load_grains(sc.radius, sc.mass, sc.inertia, sc.species_id, ident=slots)
         q = np.array(ckpt["q"], dtype=np.float64)
         # The Verlet list is a deterministic function of the slot order and the positions it
         # was built from: rebuild it from x_ref, keeping the checkpoint's slots, so the force

@@ -50,6 +50,10 @@ class Spec:
     # "" (serial), "strips" (CPU threads) or "pairs" (GPUs).
     parallel: str
     track_dissipation: bool
+    # Materials (species and the walls' material, last) and the law's coefficients per pair
+    # of materials, row-major: (Y, k_t, γ_N, γ_T, μ). 0 and (): one material, the scalars above.
+    materials: int = 0
+    coeffs: tuple[tuple[float, float, float, float, float], ...] = ()
 
     @property
     def has_drum(self) -> bool:
@@ -59,6 +63,11 @@ class Spec:
     def history(self) -> bool:
         """The law keeps a tangential spring per contact (grain pairs and grain–wall)."""
         return self.contact_law != "haff_werner"
+
+    @property
+    def species(self) -> bool:
+        """Two or more materials: the law reads its coefficients per pair (compiled only then)."""
+        return self.materials > 0
 
     @property
     def n_boundaries(self) -> int:
@@ -130,6 +139,7 @@ def make_spec(scene: Scene, track_dissipation: bool = False, arch: str = "cpu") 
         cell *= 1.5
         ncx, ncy = max(1, int(span[0] / cell) + 1), max(1, int(span[1] / cell) + 1)
     guard = scene.engine.guard_overlap
+    materials, coeffs, tangential = _materials(scene)
     return Spec(
         n=scene.n,
         contact_law=c.model,
@@ -143,7 +153,7 @@ def make_spec(scene: Scene, track_dissipation: bool = False, arch: str = "cpu") 
         mu=c.mu,
         clamp_normal=c.clamp_normal,
         crossing_correction=integ.crossing_correction,
-        tangential=c.tangential,
+        tangential=tangential,
         gravity=scene.gravity.g,
         drum_radius=scene.mill.radius if scene.mill is not None else 0.0,
         walls=tuple((w.point[0], w.point[1], w.normal[0], w.normal[1]) for w in scene.walls),
@@ -157,4 +167,17 @@ def make_spec(scene: Scene, track_dissipation: bool = False, arch: str = "cpu") 
         spatial_sort=scene.engine.spatial_sort,
         parallel=("strips" if arch == "cpu" else "pairs") if use_parallel(scene, arch) else "",
         track_dissipation=track_dissipation,
+        materials=materials,
+        coeffs=coeffs,
     )
+
+
+def _materials(scene: Scene) -> tuple[int, tuple, bool]:
+    """(materials, coefficients per pair, whether any pair has friction) of a scene with
+    species; (0, (), [contact]'s) without."""
+    if not scene.species:
+        return 0, (), scene.contact.tangential
+    m = len(scene.species) + 1
+    laws = [scene.pair_contact(a, b) for a in range(m) for b in range(m)]
+    coeffs = tuple((c.stiffness, c.kt, c.gamma_n, c.gamma_t, c.mu) for c in laws)
+    return m, coeffs, any(c.tangential for c in laws)

@@ -84,6 +84,9 @@ class State:
         self.cell_start = place(ti.field(i32), spec.n_cells + 1)
         self.cell_grains = place(ti.field(i32), n)
         self.ident = place(ti.field(i32), n)  # the scene's index of the grain in each slot
+        if spec.species:
+            self.species = place(ti.field(i32), n)  # each slot's material
+            self.coeffs = place(ti.Vector.field(5, f64), len(spec.coeffs))
         if spec.crossing_correction:
             # The pairs whose overlap changed sign in this step.
             self.cross_i = place(ti.field(i32), spec.nb_capacity)
@@ -107,10 +110,14 @@ class State:
             self.grain_tmp = place(ti.Vector.field(4, f64), n)
             self.x_tmp = place(ti.Vector.field(2, f64), n)
             self.ident_tmp = place(ti.field(i32), n)
+            if spec.species:
+                self.species_tmp = place(ti.field(i32), n)
             if spec.history:
                 self.wall_hist_tmp = place(ti.Vector.field(2, f64),
                                            (n, max(1, spec.n_boundaries)))
         self._tree = fb.finalize()
+        if spec.species:
+            self.coeffs.from_numpy(np.array(spec.coeffs, dtype=np.float64))
         if spec.parallel:
             self.overlap_first[None] = n  # n: no fault
             self.nan_first[None] = n
@@ -145,11 +152,13 @@ class State:
             getattr(self, k)[None] = values[k]
 
     def load_grains(self, radius: np.ndarray, mass: np.ndarray, inertia: np.ndarray,
-                    ident: np.ndarray | None = None) -> None:
+                    species: np.ndarray, ident: np.ndarray | None = None) -> None:
         """Per-grain constants in the scene's order (arrays of shape (N,): radius cm, mass g,
-        moment of inertia g cm²), placed so that slot k holds grain ``ident[k]`` (default:
-        slot k holds grain k)."""
+        moment of inertia g cm², species index), placed so that slot k holds grain
+        ``ident[k]`` (default: slot k holds grain k)."""
         ident = np.arange(len(radius), dtype=np.int32) if ident is None else ident
+        if hasattr(self, "species"):
+            self.species.from_numpy(np.ascontiguousarray(species[ident], dtype=np.int32))
         self.radius.from_numpy(radius[ident].astype(np.float64))
         self.mass.from_numpy(mass[ident].astype(np.float64))
         self.inv_mass.from_numpy(1.0 / mass[ident])

@@ -36,7 +36,7 @@ class WallContact:
 def make_wall_contact(spec: Spec, st: State, access: GrainAccess,
                       contact: ContactLaw) -> WallContact:
     """The scene's law at a wall (see :class:`WallContact`)."""
-    law, onset = contact.law, contact.onset
+    law, onset, wall_index = contact.law, contact.onset, contact.wall_index
     tangential, crossings = spec.tangential, spec.crossing_correction
     history = contact.history > 0
     mass = st.mass
@@ -60,22 +60,24 @@ def make_wall_contact(spec: Spec, st: State, access: GrainAccess,
             gt = dv.dot(t) - ri * vi[2]
         fn, ft, pn, pt = 0.0, 0.0, 0.0, 0.0
         touching = xi > 0.0
+        pk = wall_index(i)
         if touching:
             if ti.static(history):
                 reff = ri
                 if ti.static(rwall != 0.0):
                     reff = ri * rwall / (rwall + ri)
-                fn, ft, pn, pt, shear = law(xi, vn, gt, meff, reff, st.wall_hist[i, hb].dot(t))
+                fn, ft, pn, pt, shear = law(xi, vn, gt, meff, reff, st.wall_hist[i, hb].dot(t),
+                                            pk)
                 if ti.static(not rec):
                     st.wall_hist[i, hb] = shear * t
             else:
-                fn, ft, pn, pt = law(xi, vn, gt, meff)
+                fn, ft, pn, pt = law(xi, vn, gt, meff, pk)
             access.flag_overlap(step, i, xi, ri, par)
             if ti.static(rec):
                 st.pressure[i] += fn
                 access.record_contact(i, code, fn, ft)
         if ti.static(crossings and not rec):
-            dfn, dpn = onset(xi, xi_prev, touching, touching != (xi_prev > 0.0), vn, meff)
+            dfn, dpn = onset(xi, xi_prev, touching, touching != (xi_prev > 0.0), vn, meff, pk)
             fn, pn = fn + dfn, pn + dpn
         else:
             if ti.static(not rec):

@@ -20,8 +20,9 @@ from tmill.engine.spec import Spec
 RESOLVED = 0.6
 
 
-def make_crossing_correction(spec: Spec, law):
-    """Return ``onset(xi, xi_prev, touching, crossed, vn, meff) -> (dF_N, dP_n)``, the one-step
+def make_crossing_correction(spec: Spec, law, coeffs):
+    """Return ``onset(xi, xi_prev, touching, crossed, vn, meff, pk) -> (dF_N, dP_n)``, the
+    one-step
     correction of the normal force of a contact (dyn) and of its dashpot power (erg/s) where the
     force is not smooth in time; ``xi`` and ``xi_prev`` are the overlaps now and at the previous
     force evaluation (cm), ``touching`` = ``xi > 0`` and ``crossed`` = the overlap changed sign
@@ -49,25 +50,26 @@ def make_crossing_correction(spec: Spec, law):
     error; docs/model.md). Both corrections are
     expansions in Δt: they are applied only to contacts resolved with ω₀Δt ≤ :data:`RESOLVED`
     (ω₀² = Y/m_eff); coarser contacts (Verlet allows ω₀Δt up to 1.5) keep plain sampling, where
-    the expansion would over-correct. Units: dyn, erg/s.
+    the expansion would over-correct. ``pk``: the pair of materials (``coeffs(pk)`` gives its
+    Y and γ_N). Units: dyn, erg/s.
     """
-    stiffness, gamma_n, dt = spec.stiffness, spec.gamma_n, spec.dt
+    dt = spec.dt
     clamp = spec.clamp_normal
-    y_dt2 = stiffness * dt * dt
     resolved2 = RESOLVED * RESOLVED
 
     @ti.func
-    def weights(u, sign, meff):
+    def weights(u, sign, meff, stiffness):
         w0 = sign * (u - 0.5)
         w1 = sign * dt * (0.5 * u * (u - 1.0) - 1.0 / 12.0)
-        if y_dt2 > resolved2 * meff:
+        if stiffness * dt * dt > resolved2 * meff:
             w0, w1 = 0.0, 0.0
         return w0, w1
 
     @ti.func
-    def crossing(u, sign, vn, meff):
-        fn0, _ft0, pn0, _pt0 = law(0.0, vn, 0.0, meff)
-        w0, w1 = weights(u, sign, meff)
+    def crossing(u, sign, vn, meff, pk):
+        stiffness, _kt, _gamma_n, _gamma_t, _mu = coeffs(pk)
+        fn0, _ft0, pn0, _pt0 = law(0.0, vn, 0.0, meff, pk)
+        w0, w1 = weights(u, sign, meff, stiffness)
         rate_n = -stiffness * vn
         if ti.static(clamp):
             if sign < 0.0:
@@ -75,8 +77,8 @@ def make_crossing_correction(spec: Spec, law):
         return fn0 * w0 + rate_n * w1, pn0 * w0
 
     @ti.func
-    def force_zero(u, sign, vn, meff):
-        _w0, w1 = weights(u, sign, meff)
+    def force_zero(u, sign, vn, meff, stiffness):
+        _w0, w1 = weights(u, sign, meff, stiffness)
         return -stiffness * vn * w1
 
     @ti.func
@@ -88,17 +90,18 @@ def make_crossing_correction(spec: Spec, law):
         return u
 
     @ti.func
-    def onset(xi, xi_prev, touching, crossed, vn, meff):
+    def onset(xi, xi_prev, touching, crossed, vn, meff, pk):
         dfn, dpn = 0.0, 0.0
         if crossed:
-            dfn, dpn = crossing(fraction(xi, xi_prev), 1.0 if touching else -1.0, vn, meff)
+            dfn, dpn = crossing(fraction(xi, xi_prev), 1.0 if touching else -1.0, vn, meff, pk)
         if ti.static(clamp):
             if touching != crossed:  # overlapping at the previous evaluation
+                stiffness, _kt, gamma_n, _gamma_t, _mu = coeffs(pk)
                 f_now = stiffness * xi - meff * gamma_n * vn
                 f_prev = stiffness * xi_prev - meff * gamma_n * vn
                 if (f_now > 0.0) != (f_prev > 0.0):
                     dfn += force_zero(fraction(f_now, f_prev), 1.0 if f_now > 0.0 else -1.0,
-                                      vn, meff)
+                                      vn, meff, stiffness)
         return dfn, dpn
 
     return onset

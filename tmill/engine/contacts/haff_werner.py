@@ -10,6 +10,8 @@ partner to i) and t = (−n_y, n_x); the partner gets the opposite force. Torque
 
 # No "from __future__ import annotations": Taichi reads ti.func annotations as objects.
 
+from collections.abc import Callable
+
 import taichi as ti
 
 from tmill.engine.contacts import ContactLaw
@@ -17,14 +19,15 @@ from tmill.engine.contacts.crossing import make_crossing_correction
 from tmill.engine.spec import Spec
 
 
-def make(spec: Spec) -> ContactLaw:
-    """The law and its crossing correction, specialised for ``spec`` (see :class:`ContactLaw`
-    for the arguments and units)."""
-    stiffness, gamma_n, gamma_t, mu = spec.stiffness, spec.gamma_n, spec.gamma_t, spec.mu
+def make(spec: Spec, coeffs: Callable) -> ContactLaw:
+    """The law and its crossing correction, specialised for ``spec``, with the coefficients
+    ``coeffs(pk)`` of a pair of materials (see :class:`ContactLaw` for the arguments and
+    units)."""
     clamp, tangential = spec.clamp_normal, spec.tangential
 
     @ti.func
-    def law(xi, vn, gt, meff):
+    def law(xi, vn, gt, meff, pk):
+        stiffness, _kt, gamma_n, gamma_t, mu = coeffs(pk)
         fn = stiffness * xi - meff * gamma_n * vn
         if ti.static(clamp):
             fn = ti.max(fn, 0.0)
@@ -39,4 +42,4 @@ def make(spec: Spec) -> ContactLaw:
         pt = -ft * gt
         return fn, ft, pn, pt
 
-    return ContactLaw(law=law, onset=make_crossing_correction(spec, law))
+    return ContactLaw(law=law, onset=make_crossing_correction(spec, law, coeffs))

@@ -12,6 +12,8 @@ The normal force is the linear spring–dashpot, scaled by s as well for Hertz.
 
 # No "from __future__ import annotations": Taichi reads ti.func annotations as objects.
 
+from collections.abc import Callable
+
 import taichi as ti
 
 from tmill.engine.contacts import ContactLaw
@@ -19,17 +21,17 @@ from tmill.engine.contacts.crossing import make_crossing_correction
 from tmill.engine.spec import Spec
 
 
-def make_history_law(spec: Spec, hertz: bool) -> ContactLaw:
-    """The history law of ``spec`` (Hertz scaling if ``hertz``) as a :class:`ContactLaw` with
-    ``history = 2`` (ξ_t as a 2-vector); see ContactLaw for the arguments."""
-    kn, kt, gamma_n, gamma_t, mu = (spec.stiffness, spec.stiffness_t, spec.gamma_n,
-                                    spec.gamma_t, spec.mu)
+def make_history_law(spec: Spec, coeffs: Callable, hertz: bool) -> ContactLaw:
+    """The history law of ``spec`` (Hertz scaling if ``hertz``) with the coefficients
+    ``coeffs(pk)`` of a pair of materials, as a :class:`ContactLaw` with ``history = 2`` (ξ_t
+    as a 2-vector); see ContactLaw for the arguments."""
     clamp, tangential, dt = spec.clamp_normal, spec.tangential, spec.dt
-    spring = kt > 0.0
-    inv_kt = 1.0 / kt if spring else 0.0
+    # A pair without a spring (k_t = 0) has a plain dashpot capped by Coulomb.
+    spring = spec.stiffness_t > 0.0 or any(c[1] > 0.0 for c in spec.coeffs)
 
     @ti.func
-    def normal(xi, vn, meff, scale):
+    def normal(xi, vn, meff, scale, pk):
+        kn, _kt, gamma_n, _gamma_t, _mu = coeffs(pk)
         fn = scale * (kn * xi - meff * gamma_n * vn)
         if ti.static(clamp):
             fn = ti.max(fn, 0.0)
@@ -37,26 +39,24 @@ def make_history_law(spec: Spec, hertz: bool) -> ContactLaw:
         return fn, (scale * kn * xi - fn) * vn
 
     @ti.func
-    def law(xi, vn, gt, meff, reff, shear):
+    def law(xi, vn, gt, meff, reff, shear, pk):
+        _kn, kt, _gamma_n, gamma_t, mu = coeffs(pk)
         scale = 1.0
         if ti.static(hertz):
             scale = ti.sqrt(ti.max(xi, 0.0) * reff)
-        fn, pn = normal(xi, vn, meff, scale)
+        fn, pn = normal(xi, vn, meff, scale, pk)
         ft = 0.0
         s = shear
         if ti.static(tangential):
             s = shear + gt * dt
             damp = meff * gamma_t * gt
-            if ti.static(spring):
-                ft = -scale * (kt * s + damp)
-            else:
-                ft = -scale * damp
+            ft = -scale * (kt * s + damp)
             cap = mu * ti.abs(fn)
             mag = ti.abs(ft)
             if mag > cap:
-                if ti.static(spring):
+                if ti.static(spring) and kt > 0.0:
                     if s != 0.0:
-                        s = (cap / mag) * (s + damp * inv_kt) - damp * inv_kt
+                        s = (cap / mag) * (s + damp / kt) - damp / kt
                         ft *= cap / mag
                     else:
                         ft = 0.0
@@ -67,16 +67,16 @@ def make_history_law(spec: Spec, hertz: bool) -> ContactLaw:
         return fn, ft, pn, -ft * gt, s
 
     @ti.func
-    def normal_law(xi, vn, gt, meff):
+    def normal_law(xi, vn, gt, meff, pk):
         """The normal force alone, in the memoryless signature the crossing correction
         evaluates at ξ = 0 (where Hooke's is −m_eff γ_N v_n)."""
-        fn, pn = normal(xi, vn, meff, 1.0)
+        fn, pn = normal(xi, vn, meff, 1.0, pk)
         return fn, 0.0, pn, 0.0
 
     @ti.func
-    def no_onset(xi, xi_prev, touching, crossed, vn, meff):
+    def no_onset(xi, xi_prev, touching, crossed, vn, meff, pk):
         return 0.0, 0.0
 
     # Hertz's normal force rises from zero as ξ^{3/2} with no jump and no kink to correct.
-    onset = no_onset if hertz else make_crossing_correction(spec, normal_law)
+    onset = no_onset if hertz else make_crossing_correction(spec, normal_law, coeffs)
     return ContactLaw(law=law, onset=onset, history=2)

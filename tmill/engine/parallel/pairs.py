@@ -45,6 +45,7 @@ def _make_pair_forces(spec: Spec, st: State, f: StepParts, pair_f, pair_p) -> Ca
     pos, velocity = f.access.pos, f.integrator.velocity
     listed_pair, pair_kinematics = f.forces.listed_pair, f.forces.pair_kinematics
     law, onset, flag_overlap = f.contact.law, f.contact.onset, f.access.flag_overlap
+    pair_index = f.contact.pair_index
     radius, mass = st.radius, st.mass
     crossings, clamp = spec.crossing_correction, spec.clamp_normal
     track, history = spec.track_dissipation, f.contact.history > 0
@@ -65,19 +66,20 @@ def _make_pair_forces(spec: Spec, st: State, f: StepParts, pair_f, pair_p) -> Ca
             if touching or crossed:
                 nrm, t, overlap, vn, gt, meff, rj = pair_kinematics(xi, vi, ri, mi, j, d, dist2)
                 fn = 0.0
+                pk = pair_index(i, j)
                 if touching:
                     if ti.static(history):
                         fn, ft, pn, pt, shear = law(overlap, vn, gt, meff, ri * rj / (ri + rj),
-                                                    st.nb_hist[s].dot(t))
+                                                    st.nb_hist[s].dot(t), pk)
                         st.nb_hist[s] = shear * t  # slot s is grain i's: no other thread's
                     else:
-                        fn, ft, pn, pt = law(overlap, vn, gt, meff)
+                        fn, ft, pn, pt = law(overlap, vn, gt, meff, pk)
                     flag_overlap(step, i, overlap, ti.min(ri, rj), True)
                 if ti.static(crossings):
                     if crossed or ti.static(clamp):  # else onset() is zero
                         dp = xpi - st.x_prev[j]
                         dfn, dpn = onset(overlap, rsum - ti.sqrt(dp.dot(dp)), touching, crossed,
-                                         vn, meff)
+                                         vn, meff, pk)
                         fn, pn = fn + dfn, pn + dpn
                 fv = fn * nrm + ft * t
                 fx, fy = fv[0], fv[1]
