@@ -81,6 +81,8 @@ def test_times_become_integer_steps_once():
     ({"grains.mass_model": "cube"}, "grains.mass_model"),
     ({"contact.stiffness": -1.0}, "contact.stiffness"),
     ({"contact.mu": float("inf")}, "contact.mu"),
+    ({"contact.model": "hooke"}, "contact.model"),
+    ({"contact.model": "hooke_history", "contact.stiffness_t": -1.0}, "contact.stiffness_t"),
     ({"mill.diameter": 0.0}, "mill.diameter"),
     ({"gravity.g": -9.0}, "gravity.g"),
     ({"integrator.scheme": "euler"}, "integrator.scheme"),
@@ -92,6 +94,19 @@ def test_times_become_integer_steps_once():
 ])
 def test_bad_values_name_their_key(overrides, key):
     bad(overrides, key)
+
+
+def test_a_stiff_tangential_spring_or_hertz_contact_tightens_the_dt_bound():
+    """k_t acts on the surfaces' sliding, which rotation carries too (ω_t² = 3 k_t/m_eff for a
+    disc): 2/7 of Y is below Y's bound, k_t = Y is not; Hertz at k_n = Y/√(R ξ) with
+    ξ = 10 % of R is stiffer than Y at the smallest grains."""
+    base = {"integrator.dt": 8e-6}  # Y's bound at these radii: 1.07e-5 s
+    load_scene(BASE, overrides={**base, "contact.model": "hooke_history"})
+    msg = bad({**base, "contact.model": "hooke_history", "contact.stiffness_t": 8e6},
+              "integrator.dt")
+    assert "use dt =" in msg
+    bad({**base, "contact.model": "hertz_history", "contact.stiffness": 8e6 / 0.0025},
+        "integrator.dt")
 
 
 def test_dt_above_the_stability_bound_is_refused_with_a_suggestion():
