@@ -44,6 +44,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--backend", default="auto", choices=("auto", "ggui", "legacy"),
                    help="auto: GGUI (Vulkan) if available, else legacy ti.GUI (default auto)")
     p.add_argument("--no-chains", action="store_true", help="do not draw force-chain bonds")
+    p.add_argument("--no-species", action="store_true",
+                   help="do not ring the grains of the less numerous species (runs of scenes "
+                   "with [[species]]: the balls of a ball mill)")
     p.add_argument("--overwrite", action="store_true", help="replace existing outputs")
     p.set_defaults(func=main)
 
@@ -101,6 +104,14 @@ def chain_rule(enabled: bool = True) -> Callable[[Frame], np.ndarray] | None:
     return lambda frame: chains.compute_frame(frame).bonds
 
 
+def species_marks(run, enabled: bool = True):
+    """The rings marking a run's species (:func:`tmill.render.colours.species_rings`): None for
+    a run of one material or when not ``enabled``."""
+    from tmill.render.colours import species_rings
+
+    return species_rings(run.species_id, run.species_names) if enabled else None
+
+
 def check_args(args: argparse.Namespace) -> tuple[int, Path | None]:
     """The frame side (pixels) and ``--out`` path, after refusing bad combinations of options."""
     from tmill.render import check_size
@@ -142,7 +153,7 @@ def main(args: argparse.Namespace) -> int:
                   file=sys.stderr)
             chains = False
         draw = dict(size=size, backend=args.backend, caption=scene_name,
-                    bonds_of=chain_rule(chains))
+                    bonds_of=chain_rule(chains), rings=species_marks(run, not args.no_species))
         if args.snapshot is not None:
             k = nearest_frame(run.time, args.snapshot)
             images = []

@@ -53,10 +53,13 @@ def main(args: argparse.Namespace) -> int:
     if args.render:
         from tmill.commands.render import chain_rule
         from tmill.render import live_renderer  # the renderer owns its sink and caption logic
+        from tmill.render.colours import species_rings
 
+        rings = None if scene is None else species_rings(
+            scene.species_id, tuple(s.name for s in scene.species))
         sink, on_frame = live_renderer(Path(args.render), scene_name=(scene.name if scene else
                                        out.stem), overwrite=args.overwrite,
-                                       bonds_of=chain_rule())
+                                       bonds_of=chain_rule(), rings=rings)
     try:
         report = runner.execute(scene, out, overwrite=args.overwrite, resume=bool(args.resume),
                                 progress=None, arch=args.arch, threads=args.threads,

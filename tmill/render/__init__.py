@@ -4,7 +4,9 @@ The picture (the paper's fig. 1): the drum outline, every grain a disc at its tr
 by its pressure P_i on :data:`~tmill.render.colours.DEFAULT_SCALE`, grains with P_i > 1000 dyn
 drawn bold (a dark outline), force-chain bonds as dark lines between the centres of chain members,
 a caption (scene name, Ω, simulated time) in the top-left corner and the colour bar in the
-bottom-right corner. Frames are square, ``size`` a multiple of 16 pixels (H.264 macro blocks).
+bottom-right corner. Runs of several species can mark the grains of all but the most numerous one
+with coloured rings (:func:`tmill.render.colours.species_rings`; the balls of a ball mill).
+Frames are square, ``size`` a multiple of 16 pixels (H.264 macro blocks).
 
 Two backends draw the same :class:`DrawList`: ``"ggui"`` (Taichi GGUI offscreen canvas, needs
 Vulkan; lavapipe on a CPU-only machine) and ``"legacy"`` (``ti.GUI(show_gui=False)``, software,
@@ -35,7 +37,7 @@ import numpy as np
 
 from tmill.errors import TmillError
 from tmill.frame import Frame
-from tmill.render.colours import BOLD_PRESSURE, DEFAULT_SCALE, PressureScale
+from tmill.render.colours import BOLD_PRESSURE, DEFAULT_SCALE, PressureScale, SpeciesRings
 from tmill.render.video import FrameSink
 
 __all__ = [
@@ -142,8 +144,9 @@ class DrawList:
     """Everything a backend draws for one frame, in pixels (origin bottom-left, y up), in order.
 
     ``centres`` (L, 2), ``radii`` (L,), ``colours`` (L, 3) uint8: filled discs, painted in order
-    (drum ring, drum interior, dark discs under bold grains, grain fills). ``seg_a``, ``seg_b``
-    (B, 2): line segments painted after all discs, ``seg_width`` pixels wide in ``seg_colour``.
+    (drum ring, drum interior, species rings, dark discs under bold grains, grain fills).
+    ``seg_a``, ``seg_b`` (B, 2): line segments painted after all discs, ``seg_width`` pixels wide
+    in ``seg_colour``.
     """
 
     size: int
@@ -166,9 +169,11 @@ def outline_width(r_px: np.ndarray) -> np.ndarray:
 
 
 def layout(
-    frame: Frame, bonds: np.ndarray | None, size: int, scale: PressureScale = DEFAULT_SCALE
+    frame: Frame, bonds: np.ndarray | None, size: int, scale: PressureScale = DEFAULT_SCALE,
+    rings: SpeciesRings | None = None,
 ) -> tuple[DrawList, View]:
-    """Build the draw list of ``frame`` at ``size`` pixels; ``bonds`` (B, 2) grain indices."""
+    """Build the draw list of ``frame`` at ``size`` pixels; ``bonds`` (B, 2) grain indices;
+    ``rings``: grains to mark by species with a coloured ring outside their bold outline."""
     view = View.fit(frame, size)
     k = view.px_per_cm
     pos = view.to_canvas(frame.position).reshape(-1, 2)
@@ -189,11 +194,18 @@ def layout(
         centres += [c0, c0]
         radii += [np.array([rd + ring]), np.array([rd])]
         colours += [np.array([DRUM_COLOUR], np.uint8), np.array([BACKGROUND], np.uint8)]
+    width = outline_width(r)
+    ringed = np.zeros(r.shape, dtype=bool) if rings is None else np.asarray(rings.mask)
+    if ringed.any():
+        centres.append(pos[ringed])
+        radii.append(r[ringed])
+        colours.append(rings.colours[ringed])
+    r_in = np.where(ringed, r - width, r)  # the bold outline and the fill sit inside the ring
     if bold.any():
         centres.append(pos[bold])
-        radii.append(r[bold])
+        radii.append(r_in[bold])
         colours.append(np.broadcast_to(np.array(INK, np.uint8), (int(bold.sum()), 3)))
-    inner = np.where(bold, r - outline_width(r), r)
+    inner = np.where(bold, r_in - width, r_in)
     centres.append(pos)
     radii.append(inner)
     colours.append(fill)
@@ -314,16 +326,18 @@ class Renderer:
         return View.fit(frame, self.size)
 
     def render(
-        self, frame: Frame, bonds: np.ndarray | None = None, caption: str = ""
+        self, frame: Frame, bonds: np.ndarray | None = None, caption: str = "",
+        rings: SpeciesRings | None = None,
     ) -> np.ndarray:
         """Draw ``frame``: (size, size, 3) uint8, row 0 at the top, scene y pointing up.
 
         ``bonds``: (B, 2) int grain indices of force-chain bonds to draw as dark lines (None: none);
-        ``caption``: text (lines separated by ``\\n``) for the top-left corner ("" for none).
+        ``caption``: text (lines separated by ``\\n``) for the top-left corner ("" for none);
+        ``rings``: grains marked by species (None: none).
         """
         from tmill.render.caption import annotate
 
-        draw, _ = layout(frame, bonds, self.size, self.scale)
+        draw, _ = layout(frame, bonds, self.size, self.scale, rings)
         image = self._backend.draw(draw)
         return annotate(image, caption, self.scale)
 
@@ -369,8 +383,10 @@ class FrameLoop:
     (size, size, 3) uint8 image. ``caption``: the scene name for :func:`make_caption`, or a
     callable ``caption(frame) -> str`` giving the text itself. ``bonds_of``: a callable giving
     each frame's (B, 2) int bonds, one (B, 2) array for every frame, or None (no chain lines).
-    The :class:`Renderer` is created at the first frame, so that a simulation that calls this
-    per frame has initialised Taichi with its own arch and threads first.
+    ``rings``: grains marked by species (:func:`tmill.render.colours.species_rings`), named in
+    a last caption line; None for none. The :class:`Renderer` is created at the first frame, so
+    that a simulation that calls this per frame has initialised Taichi with its own arch and
+    threads first.
     """
 
     def __init__(
@@ -380,12 +396,14 @@ class FrameLoop:
         backend: str = "auto",
         caption: str | Callable[[Frame], str] = "",
         bonds_of: np.ndarray | BondsOf | None = None,
+        rings: SpeciesRings | None = None,
     ) -> None:
         self.size = check_size(size)
         self._backend_name = check_backend(backend)
         self._emit = out.add if hasattr(out, "add") else out
         self._caption = caption
         self._bonds_of = bonds_of
+        self._rings = rings
         self.renderer: Renderer | None = None
 
     @property
@@ -398,9 +416,11 @@ class FrameLoop:
             self.renderer = Renderer(self.size, self._backend_name)
         c = self._caption
         text = c(frame) if callable(c) else make_caption(frame, c)
+        if self._rings is not None:
+            text = f"{text}\n{self._rings.legend}" if text else self._rings.legend
         b = self._bonds_of
         bonds = b(frame) if callable(b) else b
-        self._emit(self.renderer.render(frame, bonds=bonds, caption=text))
+        self._emit(self.renderer.render(frame, bonds=bonds, caption=text, rings=self._rings))
 
     def close(self) -> None:
         """Release the renderer (the sink is the caller's to close)."""
@@ -421,12 +441,13 @@ def render_frames(
     backend: str = "auto",
     caption: str | Callable[[Frame], str] = "",
     bonds_of: np.ndarray | BondsOf | None = None,
+    rings: SpeciesRings | None = None,
 ) -> str | None:
     """Render every frame of ``frames`` into ``out``; returns the backend used (None: no frames).
 
     Arguments as for :class:`FrameLoop`; ``size`` is the frame side in pixels.
     """
-    with FrameLoop(out, size, backend, caption, bonds_of) as loop:
+    with FrameLoop(out, size, backend, caption, bonds_of, rings) as loop:
         for frame in frames:
             loop(frame)
     return loop.backend
@@ -441,16 +462,17 @@ def live_renderer(
     backend: str = "auto",
     png_dir: Path | None = None,
     bonds_of: np.ndarray | BondsOf | None = None,
+    rings: SpeciesRings | None = None,
 ) -> tuple[FrameSink, FrameLoop]:
     """The sink and per-frame callback behind ``tmill run SCENE --render FILE.mp4``.
 
     The simulation pushes frames, so this hands out the loop body (:class:`FrameLoop`) rather than
     running :func:`render_frames`. Size, backend and output paths are checked now, so a bad
     ``--render`` fails before the run starts. ``bonds_of``: the caller's chain rule, as for
-    :class:`FrameLoop`. The caller closes the sink (also on Ctrl-C: the video so far stays
-    playable); ``size`` is the frame side in pixels, ``fps`` the video's frame rate.
+    :class:`FrameLoop`, and ``rings``. The caller closes the sink (also on Ctrl-C: the video so
+    far stays playable); ``size`` is the frame side in pixels, ``fps`` the video's frame rate.
     """
     check_size(size)
     check_backend(backend)
     sink = FrameSink(mp4, png_dir, fps=fps, overwrite=overwrite)
-    return sink, FrameLoop(sink, size, backend, scene_name, bonds_of)
+    return sink, FrameLoop(sink, size, backend, scene_name, bonds_of, rings)

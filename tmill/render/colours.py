@@ -17,7 +17,8 @@ eyes.
 The colour map is stored here as 33 sRGB stops sampled from matplotlib's viridis and interpolated
 linearly (within 3/255 of matplotlib's own table), so rendering needs numpy only. The canonical
 colour of a pressure is :meth:`PressureScale.rgb8` (8 bits per channel): both backends draw exactly
-these bytes, and the pixel tests compare against them.
+these bytes, and the pixel tests compare against them. The rings that mark grains by species
+(:func:`species_rings`) are defined here too.
 """
 
 from __future__ import annotations
@@ -113,3 +114,42 @@ def tick_label(p: float) -> str:
         return f"{10**k:d}"
     sup = str.maketrans("-0123456789", "⁻⁰¹²³⁴⁵⁶⁷⁸⁹")
     return "10" + str(k).translate(sup)
+
+
+#: Ring colours (8-bit sRGB) with the names the caption gives them, for the grains of every
+#: species but the most numerous one. Warm colours: they stand out against viridis fills and the
+#: black outlines of bold grains.
+SPECIES_RINGS: tuple[tuple[str, tuple[int, int, int]], ...] = (
+    ("red", (214, 39, 40)), ("orange", (255, 127, 14)), ("pink", (247, 129, 191)),
+    ("brown", (140, 86, 75)),
+)
+
+
+@dataclass(frozen=True)
+class SpeciesRings:
+    """Rings that mark grains by species: ``mask`` (N,) bool, the grains with a ring;
+    ``colours`` (N, 3) uint8, each ringed grain's ring colour (rows of the others unused);
+    ``legend``: the caption's line naming them (``"red rings: ball"``)."""
+
+    mask: np.ndarray
+    colours: np.ndarray
+    legend: str
+
+
+def species_rings(species_id: np.ndarray, names: tuple[str, ...]) -> SpeciesRings | None:
+    """The rings of a run of several species (``species_id`` (N,) indices into ``names``): every
+    species but the most numerous gets a ring colour of :data:`SPECIES_RINGS`, so in a ball
+    mill the balls are ringed and the ore looks as grains of one material do. None for fewer
+    than two species: runs of one material are drawn as they always were."""
+    if len(names) < 2:
+        return None
+    sid = np.asarray(species_id, dtype=np.int64)
+    plain = int(np.argmax(np.bincount(sid, minlength=len(names))))
+    colours = np.zeros((sid.shape[0], 3), dtype=np.uint8)
+    legend = []
+    marked = [k for k in range(len(names)) if k != plain]
+    for j, k in enumerate(marked):
+        colour_name, rgb = SPECIES_RINGS[j % len(SPECIES_RINGS)]
+        colours[sid == k] = rgb
+        legend.append(f"{colour_name} rings: {names[k]}")
+    return SpeciesRings(np.isin(sid, marked), colours, ", ".join(legend))
