@@ -108,6 +108,16 @@ def test_a_zero_tangential_spring_is_refused_before_anything_is_written(run_cli,
     assert "pair_style gran/hooke/history 8000000 0 800 3000 0 1" in deck_of(frictionless)
 
 
+def test_a_scene_of_several_materials_is_refused_naming_species():
+    sc = load_scene(SMALL, overrides={"grains.count": None, "grains.radius": None, "species": [
+        {"name": "steel", "count": 20, "radius": [0.08, 0.1], "density": 7.8},
+        {"name": "ore", "count": 60, "radius": [0.05, 0.07]}]})
+    with pytest.raises(SceneError, match="species"):
+        lio.input_deck(sc, lio.state_of_scene(sc), 10)
+    with pytest.raises(SceneError, match="species"):
+        lio.data_file(sc, lio.state_of_scene(sc))
+
+
 # ------------------------------------------------------------------------------------------------
 # With LAMMPS: an oblique collision of two discs
 # ------------------------------------------------------------------------------------------------

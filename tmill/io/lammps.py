@@ -129,6 +129,7 @@ def default_skin(radius: np.ndarray) -> float:
 def data_file(scene: SceneConfig, state: ExportState, title: str = "") -> str:
     """The LAMMPS data file (atom_style sphere): atoms with diameter and density, velocities and
     angular velocities. Numbers are written so that they read back bit for bit."""
+    check_exportable(scene)
     n = state.n
     if n == 0:
         raise TmillError("nothing to export: the state has no grains")
@@ -188,6 +189,7 @@ def input_deck(scene: SceneConfig, state: ExportState, steps: int, *, skin: floa
     skin = default_skin(np.asarray(state.radius, float)) if skin is None else float(skin)
     if not skin > 0:
         raise TmillError("the neighbour skin must be > 0")
+    check_exportable(scene)
     law = contact_law(scene.contact)
     start = max(1, int(state.step))  # a rotating region reports Ω = 0 at timestep 0
     out = _setup(scene, state, start, law, skin, data_name, title)
@@ -224,6 +226,15 @@ class ContactLaw:
     wall: str
     args: str
     comment: str
+
+
+def check_exportable(scene: SceneConfig) -> None:
+    """Refuse what the deck cannot say: materials of their own (``[[species]]``), since the
+    deck has one atom type and LAMMPS' gran/* pair styles one set of coefficients."""
+    if scene.species:
+        raise SceneError("species", f"{len(scene.species)} materials cannot be exported: the "
+                         "LAMMPS deck has one atom type and gran/* pair styles one set of "
+                         "coefficients; export a scene of one material")
 
 
 def contact_law(c: ContactSection) -> ContactLaw:
