@@ -50,14 +50,15 @@ ENERGY_REL = 0.25
 
 
 def stiffest_omega_dt(sim: Simulation) -> float:
-    """ω₀Δt of the stiffest contact (two lightest grains, or the lightest grain on a wall)."""
-    from tmill.scene import min_meff
+    """ω₀Δt of the stiffest contact: the scene's dt over its stability bound, in units of the
+    bound's ω₀Δt (every pair of materials, tangential springs and Hertz included)."""
+    from tmill.scene.timescales import STABILITY_LIMIT
 
     sc = sim.scene
-    meff = min_meff(sc.mass, sc.has_boundary)
-    if not math.isfinite(meff):
+    bound, _rec = sc.dt_bound()
+    if not math.isfinite(bound):
         return 0.0
-    return math.sqrt(sc.contact.stiffness / meff) * sc.dt
+    return STABILITY_LIMIT[sc.integrator.scheme] * sc.dt / bound
 
 
 def _suggested_dt(sim: Simulation) -> float:
