@@ -34,6 +34,8 @@ def load_base(checkout: Path, where: Path):
         text = re.sub(r"^(\s*)(from|import) tmill\b", r"\1\2 tmill_base", text, flags=re.M)
         text = text.replace('"tmill.', '"tmill_base.')  # importlib names
         path.write_text(text)
+    # Its shipped scenes, where a checkout's tmill looks for them (beside the package).
+    (where / "scenes").symlink_to(checkout / "scenes", target_is_directory=True)
     sys.path.insert(0, str(where))
     return importlib.import_module("tmill_base")
 
