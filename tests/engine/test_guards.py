@@ -25,18 +25,37 @@ from tmill.scene import load_scene
 NO_PHASES = "settle_time = 0.0\nspinup_time = 0.0\n"
 FLOOR = "[[walls]]\npoint = [0.0, 0.0]\nnormal = [0.0, 1.0]\n"
 
-# 1 cm/s of slip, γ_T dt = 50 (3γ_T dt = 150: the explicit friction update overshoots ×149 per
-# step) and a Coulomb cap that overflows to +inf: the slip of a 0.5 cm disc resting on the floor
-# grows without bound within its first contact and overflows to inf/NaN within ~150 steps.
+def _octagon(radius: float, overlap: float) -> str:
+    """Eight straight walls around a disc of ``radius`` at the origin, each overlapping it by
+    ``overlap`` (cm), listed in opposite pairs so that their forces cancel bit for bit."""
+    out = []
+    for nx, ny in ((1, 0), (0, 1), (1, 1), (1, -1)):
+        d = (radius - overlap) / math.hypot(nx, ny)
+        for s in (1, -1):
+            out.append(f"[[walls]]\npoint = [{-s * d * nx!r}, {-s * d * ny!r}]\n"
+                       f"normal = [{s * nx}, {s * ny}]\n")
+    return "".join(out)
+
+
+# Grain 0, a disc of R = 5 cm, is held by eight walls; friction is uncapped (μ = 10³⁰⁷: the
+# Coulomb cap overflows to +inf). Each contact alone is within the dt check (3γ_T dt = 0.15 <
+# 0.163), but the eight together relax its spin at 16γ_T (16γ_T dt = 0.8): Gear amplifies that
+# mode ×2.72 per step, from 2·10⁻²⁹⁹ rad/s to an overflow (inf, then NaN) at step ~1400. The
+# forces on its centre cancel exactly, so no overlap or escape guard sees it first. Grain 1
+# spins freely in a corner of the octagon, touching nothing: its 10³⁰⁰ erg hide grain 0's
+# growing energy from the energy guard until step ~1030, after the first frame (step 1000).
 NAN_SCENE = f"""name = "nan"
 [grains]
-positions = [[0.0, 0.56]]
-radii = [0.5]
-velocities = [[1.0, 0.0]]
+positions = [[0.0, 0.0], [4.8042, 1.99]]
+radii = [5.0, 0.1]
+spins = [2.0e-299, 7.0e151]
+allow_overlap = true
 [contact]
-gamma_t = 1.0e7
+gamma_t = 1.0e4
 mu = 1.0e307
-{FLOOR}
+[gravity]
+g = 0.0
+{_octagon(5.0, 1e-2)}
 [integrator]
 dt = 5.0e-6
 [run]
@@ -62,12 +81,14 @@ frame_interval = 0.0001
 
 # A wall so soft (Y = 513 g/s²) that gravity pushes the grain's centre through it (static
 # overlap m g / Y = 1.5 R), with the overlap guard relaxed to 2 R: only the escape guard sees it.
+# No friction: the grain rests at the bottom, and 3γ_T dt at this dt would exceed Gear's bound.
 ESCAPE_SCENE = f"""name = "escape"
 [grains]
 positions = [[0.0, -0.8]]
 radii = [0.1]
 [contact]
 stiffness = 513.0
+mu = 0.0
 [mill]
 diameter = 2.0
 [engine]
@@ -134,7 +155,7 @@ def test_each_failure_stops_the_run_with_one_line_and_a_readable_file(run_cli, t
         assert rf.step[-1] < step + 1
         assert (np.diff(rf.step) > 0).all()
         frame = rf.frame(-1)  # the last good frame reads back whole
-        assert frame.position.shape == (1, 2)
+        assert frame.position.shape == pos.shape[1:]
 
 
 @pytest.mark.parametrize("order, component, value", [

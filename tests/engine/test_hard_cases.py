@@ -9,6 +9,7 @@ whole file runs in about a minute.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -18,6 +19,7 @@ from tmill.engine.simulation import Simulation
 from tmill.errors import SceneError
 from tmill.neighbours_np import pairs_within
 from tmill.scene import STABILITY_LIMIT, load_scene
+from tmill.scene.timescales import DECAY_LIMIT
 from tmill.validation.cases import Impact, impacts
 from tmill.validation.exact import HeadOn
 
@@ -265,23 +267,34 @@ def test_dt_near_the_stability_bound(scheme):
         load_scene({**base, "integrator": {"scheme": scheme, "dt": 1.02 * bound}})
 
 
-@pytest.mark.parametrize("scheme, gamma_t, exact_creep", [
-    ("gear5", 9000.0, True), ("gear5", 15000.0, False), ("verlet", 15000.0, True)])
-def test_stiff_friction_limits_gear_but_not_verlet(scheme, gamma_t, exact_creep):
+@pytest.mark.parametrize("scheme, rate_dt", [("gear5", 0.135), ("gear5", 0.225),
+                                             ("verlet", 1.9)])
+def test_stiff_friction_limits_gear_but_not_verlet(scheme, rate_dt):
     """A disc creeping down a 10° incline (sticking, notes §4) at dt = 5 µs. Sticking friction
     is a velocity-proportional force with rate λ = 3γ_T; Gear's predictor–corrector is stable
-    for such a force only while λΔt < 0.164, Verlet (half-step velocity) up to λΔt = 2. Beyond
-    Gear's limit the friction chatters against the Coulomb cap: the creep speed is wrong and
-    the dissipation the engine books no longer matches the energy lost. Nothing blows up, so no
-    guard fires: it is the energy ledger (tmill accuracy) that shows it."""
+    for such a force only while λΔt < 90/551 = 0.163, Verlet (half-step velocity) up to
+    λΔt = 2 (DECAY_LIMIT). Beyond Gear's limit the friction chatters against the Coulomb cap:
+    the creep speed is wrong and the dissipation the engine books no longer matches the energy
+    lost. Nothing blows up, so no guard would fire: the scene check refuses such a dt, and the
+    test goes past it to show why."""
     th = math.radians(10.0)
     r, g, dt = 0.1, 981.0, 5e-6
+    gamma_t = rate_dt / (3.0 * dt)
     m = 2.5 * math.pi * r * r
     nrm = np.array([-math.sin(th), math.cos(th)])
     xi = m * g * math.cos(th) / 8e6
-    sc = scene({"positions": [((r - xi) * nrm).tolist()], "radii": [r], "allow_overlap": True},
-               dt, integ={"scheme": scheme}, contact={"gamma_t": gamma_t},
-               walls=[{"point": [0.0, 0.0], "normal": nrm.tolist()}])
+    grains = {"positions": [((r - xi) * nrm).tolist()], "radii": [r], "allow_overlap": True}
+    walls = [{"point": [0.0, 0.0], "normal": nrm.tolist()}]
+    exact_creep = rate_dt < DECAY_LIMIT[scheme]
+    if exact_creep:
+        sc = scene(grains, dt, integ={"scheme": scheme}, contact={"gamma_t": gamma_t},
+                   walls=walls)
+    else:
+        with pytest.raises(SceneError, match=r"friction rate λ = 3γ_T .*use dt ≤ 3\.62e-06 s"):
+            scene(grains, dt, integ={"scheme": scheme}, contact={"gamma_t": gamma_t},
+                  walls=walls)
+        ok = scene(grains, dt, integ={"scheme": scheme}, walls=walls)
+        sc = dataclasses.replace(ok, contact=dataclasses.replace(ok.contact, gamma_t=gamma_t))
     sim = Simulation(sc, track_dissipation=True)
     e0 = sim.energies()["total"]
     sim.run(steps=4000)

@@ -1,7 +1,10 @@
 """Time scales of a scene's contacts: contact duration, stability bound on dt, recommended dt.
 
 Shared by the scene check (a dt beyond the bound is refused), the guards (a blown-up run names a
-safe dt) and the exact references. Units: s, g, g/s².
+safe dt) and the exact references. Two limits per contact: the stiffest spring (ω₀Δt, see
+:data:`STABILITY_LIMIT`) and the fastest velocity-proportional force — the dashpots and the
+viscous branch of friction, which relax a velocity at a rate λ (λΔt, see :data:`DECAY_LIMIT`).
+Units: s, g, g/s².
 """
 
 from __future__ import annotations
@@ -20,6 +23,21 @@ from tmill.scene.model import ContactSection, IntegratorSection, SceneConfig
 STABILITY_LIMIT = {"gear5": 0.30, "verlet": 1.5}
 #: Recommended resolution of the shortest contact (steps per contact time), see docs/accuracy.md.
 RECOMMENDED_STEPS_PER_CONTACT = 50
+#: Largest λΔt for a force proportional to a velocity, dv/dt = −λv (a dashpot; friction's
+#: viscous branch), with no spring on that velocity: each scheme's real-axis stability bound,
+#: found by applying its own update (integrators.py) to a decaying mode as a linear map of the
+#: Nordsieck values and asking where a root of the amplification polynomial leaves the unit
+#: circle (docs/model.md, "The time-step check"). Gear5: the root −1 at λΔt = 90/551 = 0.1633 (the
+#: same for every c₀: the position does not feed back into a force on velocity alone); velocity
+#: Verlet: the half-step velocity is multiplied by 1 − λΔt per step, so 2.
+DECAY_LIMIT = {"gear5": 90.0 / 551.0, "verlet": 2.0}
+#: The same bound for a dashpot beside a spring (the normal force; the history laws' tangential
+#: spring) at the largest ω₀Δt the scene allows (:data:`STABILITY_LIMIT`): the spring shrinks
+#: it, to 0.1425 for Gear5 with c₀ = 3/20 (0.1403 with 3/16) at ω₀Δt = 0.30, and for Verlet to
+#: 2 − (ω₀Δt)²/2 = 0.875 at 1.5 (exact), measured the same way.
+SPRING_DECAY_LIMIT = {"gear5": 0.14, "verlet": 0.875}
+#: The recommended dt keeps the fastest rate at this fraction of its bound.
+RATE_MARGIN = 0.5
 
 
 def min_meff(mass: np.ndarray, has_wall: bool) -> float:
@@ -64,12 +82,61 @@ def contact_time(contact: ContactSection, meff: float, r_min: float) -> float:
     return math.pi / math.sqrt(w0sq - beta * beta)
 
 
+def hertz_scale(contact: ContactSection, r_min: float) -> float:
+    """The factor s = √(ξ R_eff) by which Hertz scales springs and dashpots (cm), at the sizing
+    overlap ξ = :data:`HERTZ_OVERLAP` · R_min, R_eff = R_min/2; 1 for a Hookean law."""
+    return math.sqrt(0.5 * r_min * HERTZ_OVERLAP * r_min) if contact.hertz else 1.0
+
+
+@dataclass(frozen=True)
+class Rate:
+    """A velocity-proportional force of a contact: what it is (``name``, as the refusal names
+    it), its relaxation rate λ (1/s) and its bound on λΔt (:data:`DECAY_LIMIT` or, beside a
+    spring, :data:`SPRING_DECAY_LIMIT`)."""
+
+    name: str
+    rate: float
+    limit: float
+
+
+def damping_rates(contact: ContactSection, scheme: str, r_min: float, roll: float) -> list[Rate]:
+    """The rates at which a contact's dashpots relax the relative velocity of its two surfaces.
+
+    Normal: F_N ∋ −m_eff γ_N v_n gives dv_n/dt = −γ_N v_n (m_eff (1/m_i + 1/m_j) = 1, and 1
+    against a wall, m_eff = m_i). Tangential: −m_eff γ_T g_t acts on translation and rotation
+    both, dg_t/dt = −γ_T m_eff (1/m_i + 1/m_j)(1 + mR²/I) g_t, λ = ``roll`` · γ_T (3γ_T for two
+    discs). Hertz scales both by :func:`hertz_scale`. ``r_min`` cm, ``roll``
+    :data:`ROLL_FACTOR`."""
+    s = hertz_scale(contact, r_min)
+    h = "√(ξR_eff)·" if contact.hertz else ""
+    out = [Rate(f"the normal dashpot rate {h}γ_N", s * contact.gamma_n,
+                SPRING_DECAY_LIMIT[scheme])]
+    if contact.tangential and contact.gamma_t > 0.0:
+        spring = contact.history and contact.kt > 0.0
+        what = "tangential dashpot" if contact.history else "friction"
+        limit = (SPRING_DECAY_LIMIT if spring else DECAY_LIMIT)[scheme]
+        out.append(Rate(f"the {what} rate λ = {roll:g}{h}γ_T", roll * s * contact.gamma_t,
+                        limit))
+    return out
+
+
+@dataclass(frozen=True)
+class DtLimit:
+    """The bound on dt of one contact (s), the recommended dt (s), the contact time t_c (s), and
+    the :class:`Rate` that sets the bound (None: the stiffest spring sets it)."""
+
+    bound: float
+    recommended: float
+    contact_time: float
+    rate: Rate | None = None
+
+
 def _pair_dt(contact: ContactSection, integrator: IntegratorSection, meff: float,
-             r_min: float, roll: float) -> tuple[float, float]:
-    """(bound on dt, recommended dt) in s of one contact: law ``contact``, effective mass
-    ``meff`` g, smallest radius ``r_min`` cm, roll factor ``roll`` (:data:`ROLL_FACTOR`)."""
+             r_min: float, roll: float) -> DtLimit:
+    """The :class:`DtLimit` of one contact: law ``contact``, effective mass ``meff`` g, smallest
+    radius ``r_min`` cm, roll factor ``roll`` (:data:`ROLL_FACTOR`)."""
     if not math.isfinite(meff):
-        return float("inf"), float("inf")
+        return DtLimit(float("inf"), float("inf"), float("inf"))
     k = linear_stiffness(contact, r_min)
     if contact.history and contact.tangential:
         kt = contact.kt * (k / contact.stiffness)  # Hertz scales k_t like k_n
@@ -77,38 +144,54 @@ def _pair_dt(contact: ContactSection, integrator: IntegratorSection, meff: float
     w0 = math.sqrt(k / meff)
     limit = STABILITY_LIMIT[integrator.scheme]
     tc = contact_time(contact, meff, r_min)
-    recommended = tc / RECOMMENDED_STEPS_PER_CONTACT if math.isfinite(tc) else limit / w0 / 5
-    return limit / w0, recommended
+    bound = limit / w0
+    recommended = tc / RECOMMENDED_STEPS_PER_CONTACT if math.isfinite(tc) else bound / 5
+    out = DtLimit(bound, recommended, tc)
+    for r in damping_rates(contact, integrator.scheme, r_min, roll):
+        if r.rate > 0.0 and r.limit / r.rate < out.bound:
+            out = DtLimit(r.limit / r.rate, out.recommended, tc, r)
+    rec = min(out.recommended, RATE_MARGIN * out.bound) if out.rate else out.recommended
+    return DtLimit(out.bound, rec, tc, out.rate)
 
 
 def max_stable_dt(contact: ContactSection, integrator: IntegratorSection, mass: np.ndarray,
                   has_wall: bool, r_min: float, mass_model: str) -> tuple[float, float]:
     """(bound on dt, recommended dt) from the stiffest contact, in s: the normal spring and,
-    for the history laws, the tangential one (ω_t² = (1 + mR²/I) k_t / m_eff)."""
-    return _pair_dt(contact, integrator, min_meff(mass, has_wall), r_min,
-                    ROLL_FACTOR[mass_model])
+    for the history laws, the tangential one (ω_t² = (1 + mR²/I) k_t / m_eff), and the fastest
+    dashpot or friction rate (:func:`damping_rates`)."""
+    lim = _pair_dt(contact, integrator, min_meff(mass, has_wall), r_min, ROLL_FACTOR[mass_model])
+    return lim.bound, lim.recommended
 
 
 def check_dt(contact: ContactSection, integrator: IntegratorSection, mass: np.ndarray,
              has_wall: bool, where: str | None, r_min: float, mass_model: str) -> None:
     """Refuse a dt beyond the stability bound with one line naming a safe dt."""
-    bound, rec = max_stable_dt(contact, integrator, mass, has_wall, r_min, mass_model)
-    tc = contact_time(contact, min_meff(mass, has_wall), r_min)
-    _refuse(integrator, bound, rec, tc, "", where)
+    lim = _pair_dt(contact, integrator, min_meff(mass, has_wall), r_min, ROLL_FACTOR[mass_model])
+    _refuse(integrator, lim, "", where)
 
 
-def _refuse(integrator: IntegratorSection, bound: float, rec: float, tc: float, pair: str,
-            where: str | None) -> None:
-    dt = integrator.dt
-    if dt > bound:
-        scheme = integrator.scheme
-        raise SceneError(
-            "integrator.dt",
-            f"{dt:g} s exceeds the {scheme} stability bound "
-            f"{bound:.3g} s (ω₀Δt ≤ {STABILITY_LIMIT[scheme]} for the stiffest contact{pair}, "
-            f"t_c = {tc:.3g} s); use dt = {rec:.2g} s",
-            where,
-        )
+def _floor3(x: float) -> float:
+    """``x`` rounded down to three significant digits, so that printing it names a dt that is
+    within the bound (rounding to nearest could print one just beyond it)."""
+    if not (0.0 < x < float("inf")):
+        return x  # 0 from an overflowing rate: printed as it is
+    e = math.floor(math.log10(x)) - 2
+    return math.floor(x / 10.0**e) * 10.0**e
+
+
+def _refuse(integrator: IntegratorSection, lim: DtLimit, pair: str, where: str | None) -> None:
+    dt, scheme = integrator.dt, integrator.scheme
+    if dt <= lim.bound:
+        return
+    if lim.rate is None:
+        why = (f"{lim.bound:.3g} s (ω₀Δt ≤ {STABILITY_LIMIT[scheme]} for the stiffest "
+               f"contact{pair}, t_c = {lim.contact_time:.3g} s); use dt = {lim.recommended:.2g} s")
+    else:
+        r = lim.rate
+        why = (f"of {r.name} = {r.rate:.3g} s⁻¹{pair} (λΔt ≤ {r.limit:.3g}): "
+               f"use dt ≤ {_floor3(lim.bound):.3g} s")
+    raise SceneError("integrator.dt", f"{dt:g} s exceeds the {scheme} stability bound {why}",
+                     where)
 
 
 # -- scenes of two or more materials ---------------------------------------------------------
@@ -156,13 +239,21 @@ def species_dt_bound(config: SceneConfig, mass: np.ndarray, radius: np.ndarray,
                      species_id: np.ndarray) -> tuple[float, float, PairScale | None]:
     """(bound on dt, recommended dt, the pair that sets the bound) in s: the smallest over
     every pair of materials (:func:`material_pairs`); None when no pair can touch."""
-    bound, rec, limiting = float("inf"), float("inf"), None
+    lim, rec, pair = _species_limit(config, mass, radius, species_id)
+    return lim.bound, rec, pair
+
+
+def _species_limit(config: SceneConfig, mass: np.ndarray, radius: np.ndarray,
+                   species_id: np.ndarray) -> tuple[DtLimit, float, PairScale | None]:
+    """The :class:`DtLimit` of the pair of materials that bounds dt, the smallest recommended
+    dt (s) over all pairs, and that pair (None when no pair can touch)."""
+    best, rec, limiting = DtLimit(float("inf"), float("inf"), float("inf")), float("inf"), None
     for pair in material_pairs(config, mass, radius, species_id):
-        b, r = _pair_dt(pair.contact, config.integrator, pair.meff, pair.r_min, pair.roll)
-        if b < bound:
-            bound, limiting = b, pair
-        rec = min(rec, r)
-    return bound, rec, limiting
+        lim = _pair_dt(pair.contact, config.integrator, pair.meff, pair.r_min, pair.roll)
+        if lim.bound < best.bound:
+            best, limiting = lim, pair
+        rec = min(rec, lim.recommended)
+    return best, rec, limiting
 
 
 def species_contact_time(config: SceneConfig, mass: np.ndarray, radius: np.ndarray,
@@ -181,7 +272,7 @@ def check_scene_dt(config: SceneConfig, mass: np.ndarray, radius: np.ndarray,
         check_dt(config.contact, config.integrator, mass, config.has_boundary, where,
                  float(radius.min()), config.grains.mass_model)
         return
-    bound, rec, pair = species_dt_bound(config, mass, radius, species_id)
+    lim, rec, pair = _species_limit(config, mass, radius, species_id)
     if pair is not None:
-        tc = contact_time(pair.contact, pair.meff, pair.r_min)
-        _refuse(config.integrator, bound, rec, tc, f" ({pair.label})", where)
+        lim = DtLimit(lim.bound, rec, lim.contact_time, lim.rate)
+        _refuse(config.integrator, lim, f" ({pair.label})", where)
