@@ -135,12 +135,13 @@ def _scene_from_run(out: Path) -> Scene:
 
 
 def _execute_locked(scene, out, overwrite, resume, progress, arch, threads, on_frame):
+    ckpt_path = checkpoint_path(out)
+    # A resume without its checkpoint is refused before Taichi starts (seconds).
+    ckpt = load_checkpoint(ckpt_path) if resume else None
     from tmill.engine.simulation import Simulation
 
-    ckpt_path = checkpoint_path(out)
     sim = Simulation(scene, arch=arch, threads=threads)
-    if resume:
-        ckpt = load_checkpoint(ckpt_path)
+    if ckpt is not None:
         sim.restore(ckpt)
         writer = RunWriter.reopen(out, int(ckpt["frames"]))
     else:
@@ -197,19 +198,16 @@ def _new_writer(scene: Scene, out: Path, overwrite: bool, arch: str,
 def _operations(sim, writer: RunWriter, bar: RunProgress, ckpt_path: Path,
                 on_frame: Callable[[Frame], None] | None) -> list:
     """The run's operations in their order at a step: guards, the torque reset, the frame
-    writer (with checkpoints at most every ``output.checkpoint_interval`` s), progress."""
+    writer (with checkpoints: :class:`_CheckpointClock`), progress."""
     from tmill.engine.guards import guard_operations
 
     schedule = sim.scene.schedule
     total, start, every = schedule.total_steps, schedule.measure_start, schedule.frame_every
-    interval = sim.scene.output.checkpoint_interval
-    last_ckpt = [_time.perf_counter()]
+    due = _CheckpointClock(sim.scene.output.checkpoint_interval)
 
     def maybe_checkpoint() -> None:
-        now = _time.perf_counter()
-        if interval == 0.0 or now - last_ckpt[0] >= interval:
+        if due():
             save_checkpoint(ckpt_path, sim.checkpoint(), writer.frames)
-            last_ckpt[0] = now
 
     def write_frame(s) -> None:
         frame = s.frame()
@@ -236,6 +234,38 @@ def _operations(sim, writer: RunWriter, bar: RunProgress, ckpt_path: Path,
         _op(Every(every, start=start, stop=total), write_frame, "writer"),
         _op(Every(sim.steps_per_call), tick, "progress"),
     ]
+
+
+#: Wall time (s) of stepping after which the first checkpoint is written, whatever
+#: ``output.checkpoint_interval`` says: a run killed before its first checkpoint cannot be
+#: resumed at all, so this bounds what an early kill loses. A checkpoint of the paper's 800
+#: grains is 0.15 MB and ~12 ms, mostly its fsync (docs/reliability.md).
+FIRST_CHECKPOINT = 2.0
+
+
+class _CheckpointClock:
+    """When to write a checkpoint: asked at every frame and, before the first frame, at every
+    kernel call. The clock starts at the first question (stepping has begun: compiling is not
+    work a checkpoint saves); the first is due after :data:`FIRST_CHECKPOINT` s, and each gap
+    after that doubles up to ``interval`` (s): 2, 4, 8, 16, 30, 30, ... s by default. A kill
+    then loses at most about half the wall time run so far and never more than ``interval``,
+    for log₂(interval/2) more checkpoints than a fixed interval. ``interval`` = 0: every time
+    it is asked."""
+
+    def __init__(self, interval: float) -> None:
+        self.interval = interval
+        self.gap = min(FIRST_CHECKPOINT, interval)
+        self.last: float | None = None
+
+    def __call__(self) -> bool:
+        now = _time.perf_counter()
+        if self.last is None:
+            self.last = now
+        if self.interval != 0.0 and now - self.last < self.gap:
+            return False
+        self.last = now
+        self.gap = min(2.0 * self.gap, self.interval)
+        return True
 
 
 def _close_after(exc: BaseException, sim, writer: RunWriter, out: Path, ckpt_path: Path) -> None:

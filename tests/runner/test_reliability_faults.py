@@ -113,22 +113,41 @@ def test_sigkill_at_random_moments_then_resume_is_bitwise_identical(reference, t
     assert sum(o == "resumed" for _, o in outcomes) >= 2, outcomes
 
 
-def test_sigkill_without_checkpoint_gives_one_line_error(tmp_path):
-    out = tmp_path / "nockpt.h5"
-    # Default checkpoint interval (30 s of wall clock): this short run never writes one.
-    # Long enough (~10⁵ steps after the first frame) that the kill always lands mid-run.
-    p = tmill(SMALL, "--out", out, "--quiet", "--set", "run.measure_time=1.0")
-    wait_for(out, p)
-    while p.poll() is None and committed_frames(out) < 1:
-        time.sleep(0.005)
+# The default checkpoint interval, and 4·10⁵ steps of settling (~6 s here, 15 µs/step) so that
+# the run is still going when its first checkpoint (after 2 s of stepping) appears, even on a
+# machine three times as fast.
+EARLY = ["--set", "run.settle_time=2.0", "--set", "run.spinup_time=0.0",
+         "--set", "run.measure_time=0.1"]
+
+
+def test_sigkill_seconds_after_the_start_resumes_bitwise(tmp_path):
+    """The first checkpoint comes after a few seconds of stepping, whatever
+    output.checkpoint_interval (30 s) says: a run killed then (still settling, here) resumes
+    to a file bitwise identical to an uninterrupted run. Without its checkpoint the same file
+    gets the one-line error and is left as it was."""
+    ref = tmp_path / "ref.h5"
+    reference = tmill(SMALL, "--out", ref, "--quiet", *EARLY)  # alongside, to save wall time
+    out = tmp_path / "early.h5"
+    t0 = time.monotonic()
+    p = tmill(SMALL, "--out", out, "--quiet", *EARLY)
+    ckpt = Path(f"{out}.ckpt")
+    wait_for(ckpt, p)
     p.send_signal(signal.SIGKILL)
     p.communicate()
     assert p.returncode == -signal.SIGKILL  # killed, not finished
     with RunFile(out) as rf:
         assert rf.truncated
-    before = out.read_bytes()
-    assert_one_line_error(run("--resume", out, "--quiet"), "no checkpoint", "--overwrite")
-    assert out.read_bytes() == before  # a failed resume leaves the file alone
+        print(f"killed {time.monotonic() - t0:.1f} s after the start, at its first checkpoint, "
+              f"with {rf.n_frames} frames written")
+    bare = tmp_path / "bare.h5"
+    bare.write_bytes(out.read_bytes())
+    assert_one_line_error(run("--resume", bare, "--quiet"), "no checkpoint", "--overwrite")
+    assert bare.read_bytes() == out.read_bytes()  # a failed resume leaves the file alone
+    r = run("--resume", out, "--quiet")
+    assert r.returncode == 0, r.stderr
+    assert reference.wait(timeout=300) == 0, reference.communicate()
+    assert_same_datasets(ref, out)
+    assert not ckpt.exists()
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])

@@ -351,6 +351,52 @@ def test_interrupted_run_is_resumed_from_its_checkpoint(cluster, tmp_path):
 
 
 @pytest.mark.cli
+def test_a_worker_killed_mid_run_is_replaced_and_the_run_resumed(cluster, tmp_path):
+    """SIGKILL to the worker running a task, once its checkpoint is on disk: Dask starts a new
+    worker and runs the task again, which resumes from the checkpoint the dead one left, and the
+    study completes (that a resume is bitwise an uninterrupted run, tests/runner checks)."""
+    import threading
+
+    import distributed
+
+    from tmill.studies import run_study
+
+    body = '''
+[set]
+"run.settle_time" = 0.03
+"run.spinup_time" = 0.01
+"run.measure_time" = 0.5
+"output.checkpoint_interval" = 0.0
+[grid]
+"mill.omega" = [10.0]
+'''
+    p = study_file(tmp_path, body, "kill.toml")
+    spec = load_study(p).runs[0]
+    out = tmp_path / "out"
+    ckpt = out / "runs" / f"{spec.id}.h5.ckpt"
+    done: list = []
+    sweep = threading.Thread(target=lambda: done.append(run_study(
+        p, out=out, scheduler=cluster.scheduler_address, progress=False, plots=False)))
+    sweep.start()
+    deadline = time.monotonic() + 120  # only a guard against a hang
+    while not ckpt.exists() and sweep.is_alive() and time.monotonic() < deadline:
+        time.sleep(0.02)
+    with distributed.Client(cluster.scheduler_address) as client:
+        busy = [w for w, keys in client.processing().items() if keys]
+        assert len(busy) == 1, "the run finished before its worker could be killed"
+        pid = client.run(os.getpid, workers=busy)[busy[0]]
+        os.kill(pid, signal.SIGKILL)
+    sweep.join(timeout=300)
+    (res,) = done
+    row = res.rows[0]
+    assert (row["status"], row["action"]) == ("complete", "resume"), row
+    with RunFile(out / "runs" / f"{spec.id}.h5") as rf:
+        assert rf.status == "complete" and rf.n_frames == 100
+        assert (np.diff(rf.step) == spec.scene.schedule.frame_every).all()
+    assert not ckpt.exists()
+
+
+@pytest.mark.cli
 def test_sweep_cli_ctrl_c_keeps_finished_runs_and_continues(tmp_path):
     from tmill.studies.dask_runner import plan_run
 

@@ -203,7 +203,8 @@ SECTIONS: dict[str, list[Key]] = {
             "float",
             30.0,
             "s (wall clock)",
-            "write a checkpoint at most this often (0: at every frame)",
+            "longest gap between checkpoints; the first comes after 2 s of stepping and the "
+            "gaps double up to this (0: at every frame)",
             lo=0.0,
         ),
     ],

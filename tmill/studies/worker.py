@@ -88,6 +88,21 @@ class _EventProgress:
     def close(self) -> None: ...
 
 
+def _resumable(h5: Path, scene: Any) -> bool:
+    """``h5`` is an unfinished run of ``scene`` with a checkpoint (the rule of the sweep's
+    plan, :func:`tmill.studies.dask_runner.plan_run`)."""
+    from tmill.io.checkpoint import checkpoint_path
+    from tmill.io.runfile import RunFile
+
+    if not checkpoint_path(h5).exists():
+        return False
+    try:
+        with RunFile(h5) as rf:
+            return rf.status not in ("complete", "failed") and rf.scene == scene.config()
+    except (RunFileError, OSError, KeyError, ValueError):
+        return False
+
+
 def _simulate(task: dict[str, Any]) -> str:
     """Run, resume or restart the task's run file; returns what was done."""
     from tmill import runner
@@ -97,13 +112,21 @@ def _simulate(task: dict[str, Any]) -> str:
     action = task["action"]
     kwargs = dict(progress=_EventProgress(task["id"], int(task["total_steps"])),
                   arch=task.get("arch", "cpu"), threads=task.get("threads"))
+    scene = None
+    if action != "resume":
+        scene = load_scene(task["base"], overrides=task["overrides"])
+        # Dask runs a task again when its worker dies: the attempt that died left this run's
+        # checkpoint (the plan saw none, or it would have asked for a resume).
+        if _resumable(h5, scene):
+            action = "resume"
     if action == "resume":
         try:
             runner.execute(None, h5, resume=True, **kwargs)
             return "resume"
         except (RunFileError, OSError, KeyError, ValueError):
             action = "restart"  # unreadable file or checkpoint: start again
-    scene = load_scene(task["base"], overrides=task["overrides"])
+    if scene is None:
+        scene = load_scene(task["base"], overrides=task["overrides"])
     runner.execute(scene, h5, overwrite=True, **kwargs)
     return action
 
