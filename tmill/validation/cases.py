@@ -317,7 +317,7 @@ class _Layout:
 
 
 def _layout(items: list[Impact], dt: float, density: float, stiffness: float,
-            gamma_n: float) -> _Layout:
+            gamma_n: float, durations: list[float] | None = None) -> _Layout:
     """Every impact touching at t = (3 + phase) dt: pairs 2 cm apart (above the wall discs if
     any), wall discs 3 cm apart along the wall."""
     lay = _Layout()
@@ -335,7 +335,8 @@ def _layout(items: list[Impact], dt: float, density: float, stiffness: float,
         else:
             raise ValueError(f"unknown impact kind {it.kind!r}")
         lay.meffs.append(meff)
-        lay.tcs.append(HeadOn(stiffness, gamma_n, meff, it.g_n).contact_time())
+        lay.tcs.append(durations[len(lay.tcs)] if durations else
+                       HeadOn(stiffness, gamma_n, meff, it.g_n).contact_time())
         lay.t_touch.append(tt)
     return lay
 
@@ -413,7 +414,7 @@ def _restitution(it: Impact, a: int, b: int, v: np.ndarray,
 
 def impacts(items: list[Impact], dt: float, scheme: str = "gear5", c0: float = 0.15,
             clamp: bool = False, contact: dict[str, Any] | None = None, density: float = 2.5,
-            after_steps: int = 60) -> list[ImpactResult]:
+            after_steps: int = 60, durations: list[float] | None = None) -> list[ImpactResult]:
     """Run all ``items`` at once in one scene (no gravity) and measure each impact; ``dt`` s.
 
     Every disc is placed so that, moving freely, it touches its partner (or the wall) exactly at
@@ -423,13 +424,15 @@ def impacts(items: list[Impact], dt: float, scheme: str = "gear5", c0: float = 0
     longest contact time) after the last contact ended, when Gear's higher orders have relaxed
     (docs/model.md). The contact time is read from a quadratic through the samples around the
     sign change of the overlap (of F_N when clamped), the maximal overlap from a parabola.
+    ``durations``: each impact's contact time (s) for the run's length, where it is not the
+    linear law's (Hertz).
     """
     from tmill.engine.simulation import Simulation
 
     contact = {"clamp_normal": clamp, **(contact or {})}
     c = contact_section(contact)
     stiffness, gamma_n = c.stiffness, c.gamma_n
-    lay = _layout(items, dt, density, stiffness, gamma_n)
+    lay = _layout(items, dt, density, stiffness, gamma_n, durations)
     walls = [{"point": [0.0, 0.0], "normal": [0.0, 1.0]}] if any(
         it.kind == "wall" for it in items) else None
     sc = _scene({"positions": lay.pos, "radii": lay.rad, "velocities": lay.vel,

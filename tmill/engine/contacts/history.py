@@ -2,12 +2,21 @@
 hertz_history.
 
 Per contact a shear displacement ξ_t (cm) is kept: at each force evaluation it grows by
-g_t Δt, is projected into the current tangent plane, and gives F_T = −s (k_t ξ_t + m_eff γ_T g_t)
-with s = 1 (Hooke) or √(ξ R_eff) (Hertz). Where |F_T| > μ|F_N| the force is truncated to the
-cap and ξ_t rescaled so that the spring alone, with the same dashpot term, gives the cap:
-ξ_t ← (cap/|F_T|)(ξ_t + m_eff γ_T g_t/k_t) − m_eff γ_T g_t/k_t — exactly LAMMPS's
+∫g_t dt over the step, is projected into the current tangent plane, and gives F_T = −s (k_t ξ_t
++ m_eff γ_T g_t) with s = 1 (Hooke) or √(ξ R_eff) (Hertz). Where |F_T| > μ|F_N| the force is
+truncated to the cap and ξ_t rescaled so that the spring alone, with the same dashpot term,
+gives the cap: ξ_t ← (cap/|F_T|)(ξ_t + m_eff γ_T g_t/k_t) − m_eff γ_T g_t/k_t — exactly LAMMPS's
 ``pair gran/hooke/history`` (pair_gran_hooke_history.cpp), in the plane of the discs.
 The normal force is the linear spring–dashpot, scaled by s as well for Hertz.
+
+The step's ∫g_t dt (tmill): LAMMPS adds g_t Δt with Verlet's half-step velocity, the midpoint
+rule, and so does tmill's Verlet. Gear evaluates forces with the velocity at the end of the
+step, where g_t Δt is a right Riemann sum: the spring would lead by ½ g_t Δt, an artificial
+tangential dashpot k_t Δt/(2 m_eff) (28 % of γ_T = 400 /s at Δt = 5 µs for an R = 0.08 cm
+disc on a wall). Under Gear the force takes the trapezoid, ξ_t = stored + ½ g_t Δt, and the
+stored value is the spring half a step ahead, ξ_t + ½ g_t Δt, which is what the next
+trapezoid needs. With the crossing correction on, a new contact's spring starts from the time
+since touch, ξ/|v_n| (the overlap grew at |v_n|), instead of a whole step.
 """
 
 # No "from __future__ import annotations": Taichi reads ti.func annotations as objects.
@@ -28,6 +37,23 @@ def make_history_law(spec: Spec, coeffs: Callable, hertz: bool) -> ContactLaw:
     clamp, tangential, dt = spec.clamp_normal, spec.tangential, spec.dt
     # A pair without a spring (k_t = 0) has a plain dashpot capped by Coulomb.
     spring = spec.stiffness_t > 0.0 or any(c[1] > 0.0 for c in spec.coeffs)
+    # Gear stores the spring half a step ahead (module docstring); Verlet's is already the
+    # midpoint rule's.
+    lead = 0.5 * dt if spec.scheme == "gear5" else 0.0
+    onsets = spec.crossing_correction
+
+    @ti.func
+    def spring_now(xi, vn, gt, shear):
+        """ξ_t at this evaluation (cm) from the stored ``shear``: + ½ g_t Δt (Gear) or g_t Δt
+        (Verlet); a new contact (no spring yet) only over the time since touch."""
+        s = shear + gt * (dt - lead)
+        if shear == 0.0:
+            since = dt
+            if ti.static(onsets):
+                if vn < 0.0:
+                    since = ti.min(xi / -vn, dt)
+            s = gt * since
+        return s
 
     @ti.func
     def normal(xi, vn, meff, scale, pk):
@@ -48,7 +74,7 @@ def make_history_law(spec: Spec, coeffs: Callable, hertz: bool) -> ContactLaw:
         ft = 0.0
         s = shear
         if ti.static(tangential):
-            s = shear + gt * dt
+            s = spring_now(xi, vn, gt, shear)
             damp = meff * gamma_t * gt
             ft = -scale * (kt * s + damp)
             cap = mu * ti.abs(fn)
@@ -62,6 +88,7 @@ def make_history_law(spec: Spec, coeffs: Callable, hertz: bool) -> ContactLaw:
                         ft = 0.0
                 else:
                     ft *= cap / mag
+            s += lead * gt  # stored half a step ahead under Gear
         # −F_T g_t: the work the tangential force takes from the grains, the part stored in
         # the spring included (it is returned or lost by the truncation before release).
         return fn, ft, pn, -ft * gt, s
