@@ -129,14 +129,14 @@ ANGLES = (30.0, 60.0)
 #: 220 steps per contact of the Hookean pair (t_c = 1.1e-4 s), and half that step.
 DTS = (5e-7, 2.5e-7)
 DURATION = 4e-4  # s: the collision (≤ 1.3e-4 s) and free flight after it
-#: Both codes' history laws integrate the shear displacement by g_t dt once per step and sample
-#: the contact's onset at the steps, so each is first order in dt whatever the integrator
-#: (tmill Gear 5, LAMMPS velocity Verlet). Measured, as max |tmill − LAMMPS| / V0 over the
-#: velocities and surface speeds R ω: hooke 2.1e-3 at 5e-7 s, 1.0e-3, 5.2e-4, 2.6e-4 at each
-#: halving; hertz 1.8e-3, 9.2e-4, 4.6e-4, 2.3e-4: both codes converge to the same collision
-#: (against LAMMPS extrapolated to dt → 0: tmill 1.7e-3, LAMMPS 7.8e-4 at 5e-7 s). The bound
-#: leaves 40 % on the difference at the coarser dt, and halving dt must halve the difference.
-TOLERANCE = 3e-3
+#: LAMMPS integrates the shear displacement by g_t dt once per step and samples the contact's
+#: onset at the steps: first order in dt. Measured, as max |code − reference| / V0 over the
+#: velocities and surface speeds R ω at 5e-7 s, against LAMMPS extrapolated to dt → 0: LAMMPS
+#: 7.8e-4 (hooke) and 7.0e-4 (hertz), tmill 7.7e-4 and 1.3e-5; between the codes 3.4e-4 and
+#: 6.8e-4, halving with each halving of dt (to 4.3e-5 and 8.5e-5 at dt/8): both converge to the
+#: same collision. The bound is the sum of both codes' errors at the coarser dt, and halving dt
+#: must halve the difference.
+TOLERANCE = 1.5e-3
 HALVING = (1.6, 2.5)
 
 
