@@ -26,11 +26,14 @@ def test_quick_study_writes_report_results_and_plots(run_cli, tmp_path):
         assert label in md
     res = json.loads((out / "results.json").read_text())
     assert set(res) >= {"meta", "plan", "cost", "impacts", "reference", "incline", "drift",
-                        "drum"}
+                        "drum", "history", "history_reference"}
+    assert "## The history laws" in md and set(res["history"]) == {"hooke_history",
+                                                                   "hertz_history"}
     assert len(res["drum"]["runs"]) == 3  # two seeds at the default dt, one reference
     for run in res["drum"]["runs"]:
         assert abs(run["ledger"]["relative_residual"]) < 0.05
-    for png in ("cost.png", "headon.png", "oblique.png", "incline_drift.png", "drum.png"):
+    for png in ("cost.png", "headon.png", "oblique.png", "incline_drift.png", "drum.png",
+                "history.png"):
         assert (out / png).stat().st_size > 10_000
         assert f"]({png})" in md
     # The report can be rebuilt from the JSON alone.
@@ -45,9 +48,12 @@ def test_replot_without_results_is_a_one_line_error(run_cli, tmp_path):
                           "tmill accuracy --out")
     assert_one_line_error(run_cli("accuracy", "--out", tmp_path / "no" / "such"),
                           "does not exist")
+    assert_one_line_error(run_cli("accuracy", "--only", "history", "--out", tmp_path),
+                          "results.json", "tmill accuracy --out")
     (tmp_path / "results.json").write_text('{"meta": {}}')
-    assert_one_line_error(run_cli("accuracy", "--replot", "--out", tmp_path), "results.json",
-                          "not the results")
+    for mode in (["--replot"], ["--only", "history"]):
+        assert_one_line_error(run_cli("accuracy", *mode, "--out", tmp_path), "results.json",
+                              "not the results")
 
 
 def test_results_json_round_trips_through_the_typed_results():

@@ -46,6 +46,19 @@ DRUM_STATS = (
 #: g_t/g_n of the oblique impacts of the full study.
 RATIOS = [float(x) for x in np.geomspace(0.01, 50.0, 12)]
 
+#: The history laws' part: each law's ``[contact]`` (F_N clamped, as LAMMPS's limit_damping,
+#: where Walton's sliding limit is exact; k_t the default 2/7 of the normal stiffness, a
+#: tangential dashpot of γ_N/2, μ = 0.5). Hertz: k_n in g/(cm s²), as stiff as the paper's Y
+#: at the overlap of a 10 cm/s impact of two R = 0.05 cm discs; γ_N, γ_T in 1/(cm s).
+HISTORY_CONTACT: dict[str, dict[str, Any]] = {
+    "hooke_history": {"model": "hooke_history", "gamma_t": 400.0},
+    "hertz_history": {"model": "hertz_history", "stiffness": 2e9, "gamma_n": 5e5,
+                      "gamma_t": 2.5e5},
+}
+#: g_t/g_n of the history laws' oblique impacts (full study) and their touch phases.
+HISTORY_RATIOS = [float(x) for x in np.geomspace(0.01, 50.0, 8)]
+HISTORY_PHASES = (0.125, 0.375, 0.625, 0.875)
+
 
 def dt_key(dt: float) -> str:
     """The key of a time step (s) in results.json: three significant digits."""
@@ -87,17 +100,32 @@ class Plan:
     time_separately: bool  # cost from dedicated timing runs (else from the drum runs)
     tc: float = 0.0  # t_c of the drum's smallest pair (s), set by the study
     notes: tuple[str, ...] = field(default_factory=tuple)
+    # The history laws' part (HISTORY_CONTACT): the laws, schemes (keys), head-on and oblique
+    # impacts (run together in one scene per law, scheme and dt of ``dts``), RK4 steps per
+    # contact of their reference. Empty: not part of the study (results.json before it).
+    history_laws: tuple[str, ...] = ()
+    history_schemes: tuple[str, ...] = ()
+    history_headon: tuple[Impact, ...] = ()
+    history_oblique: tuple[Impact, ...] = ()
+    history_ref_steps: int = 600
 
     def to_json(self) -> dict[str, Any]:
-        return asdict(self)
+        """As a dict; a plan without the history laws' part leaves its fields out, so that a
+        results.json written before that part reads back and writes out byte for byte."""
+        d = asdict(self)
+        if not self.history_laws:
+            d = {k: v for k, v in d.items() if not k.startswith("history_")}
+        return d
 
     @classmethod
     def from_json(cls, d: dict[str, Any]) -> Plan:
         """The plan from its results.json form (impacts as dicts, tuples as lists)."""
         kw = {f.name: d[f.name] for f in fields(cls) if f.name in d}
-        for k in ("headon", "oblique", "limits"):
-            kw[k] = tuple(Impact(**it) for it in d[k])
-        for k in ("dts", "drum_dts", "clamps", "side_schemes", "side_dts", "notes"):
+        for k in ("headon", "oblique", "limits", "history_headon", "history_oblique"):
+            if k in kw:
+                kw[k] = tuple(Impact(**it) for it in kw[k])
+        for k in ("dts", "drum_dts", "clamps", "side_schemes", "side_dts", "notes",
+                  "history_laws", "history_schemes"):
             if k in kw:
                 kw[k] = tuple(kw[k])
         return cls(**kw)
@@ -129,8 +157,27 @@ def full_plan() -> Plan:
         drum_overrides={}, headon=tuple(headon), oblique=tuple(oblique), limits=tuple(limits),
         clamps=(False, True), ref_steps=2000, incline_duration=0.02, gas_steps=100_000,
         gas_n=40, side_schemes=tuple(s.key for s in SCHEMES), side_dts=dts, timing_span=0.004,
-        timing_repeats=7, time_separately=True,
+        timing_repeats=7, time_separately=True, **_history_part(full=True),
     )
+
+
+def _history_part(full: bool) -> dict[str, Any]:
+    """The history laws' part of a plan: both laws; full: the default Gear and Verlet (Gear's
+    c₀ = 3/16 behaves as 3/20 on damped contacts, see the head-on section), the drum's four
+    head-on geometries and two-disc and wall impacts over :data:`HISTORY_RATIOS`, each at
+    four touch phases; else the default scheme, a few impacts, a coarse reference."""
+    kinds = (("pair", 0.05, 0.05), ("pair", 0.05, 0.11), ("wall", 0.05, 0.0),
+             ("wall", 0.11, 0.0))
+    phases = HISTORY_PHASES if full else (0.25, 0.75)
+    ratios = HISTORY_RATIOS if full else (0.3, 50.0)
+    headon = [Impact(k, ra, rb, 10.0, 0.0, p) for k, ra, rb in (kinds if full else kinds[:1])
+              for p in phases]
+    oblique = [Impact(k, 0.08, 0.08 if k == "pair" else 0.0, 1.0, r, p)
+               for k in ("pair", "wall") for r in ratios for p in phases]
+    return {"history_laws": tuple(HISTORY_CONTACT),
+            "history_schemes": (DEFAULT.key, "verlet") if full else (DEFAULT.key,),
+            "history_headon": tuple(headon), "history_oblique": tuple(oblique),
+            "history_ref_steps": 600 if full else 200}
 
 
 def quick_plan() -> Plan:
@@ -147,6 +194,7 @@ def quick_plan() -> Plan:
         headon=tuple(headon), oblique=tuple(oblique), limits=(), clamps=(False,), ref_steps=300,
         incline_duration=0.002, gas_steps=5000, gas_n=12, side_schemes=(DEFAULT.key,),
         side_dts=(5.0e-6,), timing_span=0.0, timing_repeats=1, time_separately=False,
+        **_history_part(full=False),
         notes=("--quick: a smoke test of every part on tiny cases (one dt, a 40-grain drum "
                "from rest); its numbers are not evidence for anything",),
     )

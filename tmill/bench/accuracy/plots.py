@@ -199,6 +199,32 @@ def _plot_side(plt: Any, out: Path, res: Results, dts: list[float]) -> None:
     _save(fig, out / "incline_drift.png")
 
 
+def _plot_history(plt: Any, out: Path, res: Results, dts: list[float]) -> None:
+    """The history laws' worst errors against S = t_c/dt: one row per law; e_n, t_c, and ε_t
+    (worst: solid, bias: dashed)."""
+    laws = list(res.history)
+    fig, axs = plt.subplots(len(laws), 3, figsize=(11, 3.2 * len(laws)), squeeze=False)
+    tc = res.meta.tc
+    panels = ((("en_max", "-"),), (("tc_max", "-"),), (("et_max", "-"), ("et_bias", "--")))
+    titles = ("head-on e_n: worst |rel. error|", "head-on t_c: worst |rel. error|",
+              "oblique ε_t: worst (—) and bias (--)")
+    for row, law in enumerate(laws):
+        for col, fields_ in enumerate(panels):
+            ax = axs[row, col]
+            for s in SCHEMES:
+                for name, ls in fields_:
+                    pts = [(tc / dt, _field(res.history_at(law, s.key, dt), name)) for dt in dts]
+                    pts = [(x, y) for x, y in pts if y is not None and math.isfinite(y) and y > 0]
+                    if pts:
+                        ax.loglog(*zip(*sorted(pts), strict=True), "o" + ls, ms=3,
+                                  color=COLOURS[s.key], label=s.label if ls == "-" else None)
+            ax.set_title(f"{law}: {titles[col]}", fontsize=9)
+            ax.set_xlabel(f"S = t_c/dt (t_c = {tc:.3g} s)", fontsize=8)
+            _style(ax)
+        axs[row, 0].legend(fontsize=6)
+    _save(fig, out / "history.png")
+
+
 def _drum_stat(ax: Any, res: Results, comp: DrumComparison, key: str, label: str,
                unit: str) -> None:
     """One paper statistic against cost, with the reference ± 2σ band."""
@@ -270,6 +296,9 @@ def write_plots(out: Path, res: Results) -> list[str]:
     if res.incline:
         _plot_side(plt, out, res, dts)
         names.append("incline_drift.png")
+    if res.history:
+        _plot_history(plt, out, res, dts)
+        names.append("history.png")
     comp = drum_comparison(res)
     if comp.runs:
         _plot_drum(plt, out, res, comp)

@@ -17,6 +17,7 @@ from tmill.bench.accuracy.sections import (
     drum_section,
     fmt,
     headon_section,
+    history_section,
     oblique_section,
     side_section,
 )
@@ -180,6 +181,8 @@ def write_report(out: Path, res: Results) -> Path:
     L = _intro(r) + _headline(r, names) + headon_section(r)
     if res.reference:
         L += oblique_section(r)
+    if res.history:
+        L += history_section(r)
     if res.incline:
         L += side_section(r)
     if r.comp.runs:

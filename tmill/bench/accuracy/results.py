@@ -122,6 +122,40 @@ class Reference:
 
 
 @dataclass(frozen=True)
+class HistoryErrors:
+    """A history law at one (scheme, dt): head-on e_n and t_c relative to the exact values
+    (worst |·| over radii and touch phases), oblique ε_t minus the RK4 reference (absolute:
+    worst |·|, rms, and the bias, the worst |mean over the touch phases| of an impact);
+    ``refused``: the scene check's message where it refuses dt (the errors are then NaN)."""
+
+    en_max: float
+    tc_max: float
+    et_max: float
+    et_rms: float
+    et_bias: float
+    refused: str = ""
+
+    def to_json(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class HistoryReference:
+    """A history law's references: e_n and t_c (s) of the head-on impacts (Hooke: the closed
+    form; Hertz: RK4), ε_t of the oblique ones (RK4), in plan order; ``uncertainty`` the
+    largest change of a restitution or relative t_c when the RK4 step is doubled."""
+
+    restitution_n: tuple[float, ...]
+    contact_time: tuple[float, ...]
+    restitution_t: tuple[float, ...]
+    uncertainty: float
+    steps_per_contact: int
+
+    def to_json(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+@dataclass(frozen=True)
 class InclineErrors:
     """Relative errors of the two incline regimes and their worst |·| (``max``)."""
 
@@ -243,6 +277,14 @@ class Results:
     incline: dict[str, dict[str, InclineErrors]] = field(default_factory=dict)
     drift: dict[str, dict[str, GasDrift]] = field(default_factory=dict)
     drum: DrumResults = field(default_factory=DrumResults)
+    # The history laws: law → scheme key → dt key, their references by law, and where that
+    # part was measured when it was run on its own (``tmill accuracy --only history``).
+    history: dict[str, Table] = field(default_factory=dict)
+    history_reference: dict[str, HistoryReference] = field(default_factory=dict)
+    history_meta: Meta | None = None
+
+    def history_at(self, law: str, key: str, dt: float) -> HistoryErrors | None:
+        return self.history.get(law, {}).get(key, {}).get(dt_key(dt))
 
     def cost_at(self, key: str, dt: float) -> Cost | None:
         return self.cost.get(key, {}).get(dt_key(dt))
@@ -265,7 +307,18 @@ class Results:
             "reference": {ck: r.to_json() for ck, r in self.reference.items()},
             "incline": _table_json(self.incline), "drift": _table_json(self.drift),
             "drum": self.drum.to_json(),
+            **self._history_json(),
         }
+
+    def _history_json(self) -> dict[str, Any]:
+        """The history laws' keys, left out where that part was not run (results.json from
+        before it keeps its bytes)."""
+        if not (self.history or self.history_reference or self.history_meta):
+            return {}
+        return {"history": {law: _table_json(t) for law, t in self.history.items()},
+                "history_reference": {law: r.to_json()
+                                      for law, r in self.history_reference.items()},
+                "history_meta": asdict(self.history_meta) if self.history_meta else None}
 
     @classmethod
     def from_json(cls, d: dict[str, Any]) -> Results:
@@ -281,7 +334,17 @@ class Results:
             drift=_table(d["drift"], lambda x: _build(GasDrift, x)),
             drum=DrumResults(tuple(DrumRun.from_json(r) for r in drum["runs"]),
                              drum.get("prep_seconds")),
+            history={law: _table(t, lambda x: _build(HistoryErrors, _nan(x)))
+                     for law, t in d.get("history", {}).items()},
+            history_reference={law: _build(HistoryReference, r)
+                               for law, r in d.get("history_reference", {}).items()},
+            history_meta=_build(Meta, d["history_meta"]) if d.get("history_meta") else None,
         )
+
+
+def _nan(d: dict[str, Any]) -> dict[str, Any]:
+    """null (a NaN written by :func:`clean`) back to NaN."""
+    return {k: float("nan") if v is None else v for k, v in d.items()}
 
 
 def _table_json(t: Table) -> dict[str, Any]:

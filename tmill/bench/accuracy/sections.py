@@ -300,3 +300,69 @@ def _ledger_notes(r: Context) -> list[str]:
 def drum_section(r: Context) -> list[str]:
     """The drum: its paper statistics against the reference, the ledgers and what they say."""
     return _drum_stats(r) + _drum_ledgers(r) + _ledger_notes(r)
+
+
+def _history_rows(r: Context, law: str) -> list[str]:
+    """One law's table: per scheme e_n, t_c, ε_t worst, ε_t bias against S, and the order."""
+    from tmill.bench.accuracy.history import convergence_order
+
+    res, tc, dts = r.res, r.tc, r.dts
+    L = ["| scheme | quantity | " + " | ".join(f"S={tc / dt:.0f}" for dt in dts) + " | order |",
+         "|---|---|" + "---|" * len(dts) + "---|"]
+    quantities = (("en_max", "e_n"), ("tc_max", "t_c"), ("et_max", "ε_t worst"),
+                  ("et_bias", "ε_t bias"))
+    for s in SCHEMES:
+        if s.key not in res.history.get(law, {}):
+            continue
+        for q, lab in quantities:
+            vals = [getattr(x, q) if (x := res.history_at(law, s.key, dt)) else None
+                    for dt in dts]
+            p = convergence_order(dts, vals)
+            L.append(f"| {s.label} | {lab} | " + " | ".join(fmt(v) for v in vals)
+                     + f" | {fmt(p, '.1f')} |")
+    return L
+
+
+def history_section(r: Context) -> list[str]:
+    """The history laws: e_n, t_c and ε_t against dt, with the measured order."""
+    from tmill.bench.accuracy.plan import HISTORY_CONTACT
+
+    res, plan = r.res, r.res.plan
+    L: list[str] = []
+    add = L.append
+    add("## The history laws: hooke_history and hertz_history\n")
+    if res.history_meta is not None:
+        m = res.history_meta
+        add(f"Measured by `{m.command}` on {m.date} (tmill commit {m.commit}, "
+            f"{m.elapsed_s / 60:.0f} min), added to the study above.\n")
+    unc = ", ".join(f"{law} {fmt(ref.uncertainty)}" for law, ref in res.history_reference.items())
+    add(f"One scene per law, scheme and dt: {len(plan.history_headon)} head-on impacts (the "
+        "drum's radii, 10 cm/s) and "
+        f"{len(plan.history_oblique)} oblique ones (R = 0.08 cm, two discs and disc on wall, "
+        "g_n = 1 cm/s, g_t/g_n = 0.01…50), each at several touch phases; F_N clamped, k_t = "
+        "2/7 of the normal stiffness, μ = 0.5: "
+        + "; ".join(f"{law}: " + ", ".join(f"{k} = {v:g}" for k, v in c.items()
+                                           if k != "model") for law, c in HISTORY_CONTACT.items())
+        + ". e_n and t_c relative to the closed form (Hooke) or the RK4 reference "
+        "(Hertz, `tmill.validation.history_reference`), ε_t absolute against the RK4 "
+        f"reference ({plan.history_ref_steps} steps per contact; uncertainty, the change "
+        f"when its step is doubled: {unc}). *Bias*: the worst mean of an impact's ε_t error "
+        "over its touch phases. *Order*: the least-squares slope of log |error| against "
+        "log dt. –: not run, or dt refused by the scene's stability bound (Hertz stiffens "
+        "with the overlap; the bound takes it at 10 % of the smallest radius).\n")
+    for law in res.history:
+        add(f"**{law}**:\n")
+        L += _history_rows(r, law)
+        add("")
+    add("hooke_history's normal force is the paper's, crossing correction included, so its "
+        "e_n and t_c converge as in the head-on section. Hertz's force rises from zero "
+        "without a jump (no correction), but its dashpot part grows as √t after touch and "
+        "falls as √(t_c − t) before release, so sampling it costs an impulse error of order "
+        "dt^{3/2}. Hooke's ε_t error is first order: the spring's force at release, "
+        "−k_t ξ_t ≠ 0, and the switches between sticking and sliding fall between two steps, "
+        "up to ½ω_t dt (ω_t² = 3k_t/m_eff for discs); its sign follows the touch phase, so "
+        "the bias, the average over the phases, is much smaller. Hertz's scale √(ξ R_eff) "
+        "takes its tangential force to zero at release, and its ε_t errors are smaller. "
+        "Before the trapezoidal spring (docs/model.md), Gear's right-Riemann spring biased "
+        "every sticking contact by about +½ω_t dt, as much as the worst error is now.\n")
+    return L

@@ -84,13 +84,16 @@ class _Progress:
     results: Results
     log: Callable[[str], None]
     t_start: float
+    own_meta: bool = True  # the study's meta times this run (not: one part added to old results)
 
     def stamp(self, msg: str) -> None:
         self.log(f"[{time.perf_counter() - self.t_start:7.1f} s] {msg}")
 
     def save(self, **sections: object) -> None:
-        meta = replace(self.results.meta, elapsed_s=time.perf_counter() - self.t_start)
-        self.results = replace(self.results, meta=meta, **sections)
+        if self.own_meta:
+            meta = replace(self.results.meta, elapsed_s=time.perf_counter() - self.t_start)
+            sections = {"meta": meta, **sections}
+        self.results = replace(self.results, **sections)
         write_results(self.out, self.results)
 
 
@@ -128,6 +131,53 @@ def _impacts(p: _Progress, plan: Plan) -> None:
                         f"ε_t {r.et_max:.1e}")
             p.save(reference=refs, impacts=impacts)
     bar.close()
+
+
+def _history(p: _Progress, plan: Plan) -> None:
+    """The history laws: per law its references, then every scheme at every dt."""
+    from tmill.bench.accuracy.history import history_errors, history_reference
+
+    schemes = [s for s in SCHEMES if s.key in plan.history_schemes]
+    bar = new_bar(len(plan.history_laws) * len(schemes) * len(plan.dts), "history laws",
+                  unit="case")
+    errs: dict[str, dict[str, dict]] = {}
+    refs = {}
+    for law in plan.history_laws:
+        refs[law] = history_reference(plan, law)
+        p.stamp(f"history {law}: reference uncertainty {refs[law].uncertainty:.1e}")
+        errs[law] = {}
+        for s in schemes:
+            errs[law][s.key] = {}
+            for dt in plan.dts:
+                r = errs[law][s.key][dt_key(dt)] = history_errors(plan, law, s, dt, refs[law])
+                bar.update()
+                p.stamp(f"history {law} {s.label} dt={dt:.3g}: " + (
+                    "refused by the dt bound" if r.refused else
+                    f"e_n {r.en_max:.1e}, t_c {r.tc_max:.1e}, ε_t {r.et_max:.1e}"))
+            p.save(history=errs, history_reference=refs)
+    bar.close()
+
+
+def run_history_only(out: Path, res: Results, command: str = "",
+                     log: Callable[[str], None] | None = None) -> Results:
+    """Only the history laws' part, added to the study ``res`` read from ``out``/results.json:
+    the other parts keep what they measured, the plan's history fields and ``history_meta``
+    are this run's; results.json and the report are rewritten."""
+    log = log or (lambda m: log_.info("%s", m))
+    fresh = full_plan() if not res.plan.quick else quick_plan()
+    history_fields = {k: getattr(fresh, k) for k in ("history_laws", "history_schemes",
+                                                    "history_headon", "history_oblique",
+                                                    "history_ref_steps")}
+    plan = replace(res.plan, **history_fields)
+    t_start = time.perf_counter()
+    meta = _meta(command, res.plan.quick, plan.tc)
+    p = _Progress(out, replace(res, plan=plan, history={}, history_reference={},
+                               history_meta=meta), log, t_start, own_meta=False)
+    _history(p, plan)
+    p.save(history_meta=replace(meta, elapsed_s=time.perf_counter() - t_start))
+    write_report(out, p.results)
+    p.stamp(f"wrote {out / 'accuracy.md'}")
+    return p.results
 
 
 def _side_cases(p: _Progress, plan: Plan) -> None:
@@ -296,6 +346,7 @@ def run_study(out: Path, quick: bool = False, command: str = "",
     if plan.time_separately:
         _cost(p, plan, prep)
     _impacts(p, plan)
+    _history(p, plan)
     _side_cases(p, plan)
     _drum(p, plan, prep, jobs or default_jobs(plan))
     if plan.time_separately:
