@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from tmill.engine.simulation import Simulation
+from tmill.neighbours_np import pairs_within
 from tmill.scene import load_scene
 
 BOX = [{"point": [-1, 0], "normal": [1, 0]}, {"point": [1, 0], "normal": [-1, 0]},
@@ -42,16 +43,39 @@ def test_energy_drift_frictionless_undamped_box(scheme, c0, bound):
     What remains is not a secular drift but a random walk of per-collision errors: the force
     Yξ has a kink at contact onset and release, and the error it leaves depends on where in a
     step the kink falls (up to ~2e-4 of the pair's energy at t_c/50, O((ω₀Δt)²)). Speeds of
-    3 cm/s give ~30 collisions in the 10⁵ steps; measured |ΔE|/E ≤ 8e-5 for Gear.
+    3 cm/s give ~90 grain–grain collisions in the 10⁵ steps (counted: the drift must be
+    measured over collisions); measured |ΔE|/E 5e-7 (Gear, c₀ = 3/16), 8e-7 (Verlet) with the
+    crossing correction.
     """
     sc = gas(40, {"gamma_n": 0.0, "gamma_t": 0.0, "mu": 0.0}, BOX, scheme, c0)
     sim = Simulation(sc)
     e0 = sim.energies()["total"]
-    sim.run(steps=100_000)
+    collisions = run_counting_collisions(sim, 100_000)
     e1 = sim.energies()["total"]
-    assert sim.contacts().i.size >= 0
+    # The drift is measured over real collisions (~90 grain pairs meet in these 10⁵ steps).
+    assert collisions >= 30, collisions
     assert abs(e1 - e0) / e0 < bound
     sim.close()
+
+
+def run_counting_collisions(sim: Simulation, steps: int, every: int = 1000) -> int:
+    """Run ``steps`` steps and count grain–grain collisions: pairs whose velocities both
+    changed by more than 10⁻³ cm/s over an interval of ``every`` steps (20 contact times here)
+    and that are within touching distance plus the interval's travel at its end. Without
+    gravity, damping or friction nothing else changes a velocity. A pair touching across an
+    interval's end may count twice: a census, not an exact count."""
+    rad = sim.scene.radius
+    _x, v = sim.kinematics()
+    count = 0
+    for _ in range(steps // every):
+        sim.run(steps=every)
+        x1, v1 = sim.kinematics()
+        changed = np.linalg.norm(v1[:, :2] - v[:, :2], axis=1) > 1e-3
+        travel = 2.0 * every * sim.scene.dt * float(np.abs(v1[:, :2]).max())
+        i, j, _d = pairs_within(x1[:, :2], rad, travel)
+        count += int(np.count_nonzero(changed[i] & changed[j]))
+        v = v1
+    return count
 
 
 def test_momentum_is_conserved_to_round_off_with_friction_and_damping():

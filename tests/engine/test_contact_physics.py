@@ -46,9 +46,14 @@ def test_crossing_correction_is_what_removes_the_phase_error():
 
 
 def test_head_on_restitution_does_not_depend_on_speed():
-    slow = cases.head_on(v0=0.1, steps_per_contact=50)
-    fast = cases.head_on(v0=50.0, steps_per_contact=50)
-    assert slow.restitution == pytest.approx(fast.restitution, rel=1e-6)
+    """The linear law: at 0.1 and 50 cm/s e_n is the same exact value and ξ_max the exact one
+    of its speed (HeadOn); measured 5.0e-7 and 6.6e-4 at both speeds."""
+    m = 2.5 * math.pi * 0.05**2  # two discs of R = 0.05 cm, ρ = 2.5 g/cm³
+    for v0 in (0.1, 50.0):
+        r = cases.head_on(v0=v0, steps_per_contact=50)
+        exact_e = exact.HeadOn(8e6, 800.0, 0.5 * m, v0)
+        assert r.restitution == pytest.approx(exact_e.restitution(), rel=1e-5), v0
+        assert r.max_overlap == pytest.approx(exact_e.max_overlap, rel=2e-3), v0
 
 
 def test_verlet_head_on():

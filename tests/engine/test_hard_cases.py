@@ -59,19 +59,23 @@ def assert_stable(sim: Simulation, e0: float, bound: float = 0.05, rel: float = 
 
 
 def test_head_on_at_100_cm_per_s():
-    """Pairs and a wall impact at 100 cm/s at the default dt: overlap 7 % of R (the guard is at
-    50 %), e_n and ξ_max as exact as at 10 cm/s (the law is linear)."""
+    """Pairs and a wall impact at 100 cm/s at the default dt (22 steps per contact for the
+    smallest pair): overlap 7 % of R (the guard is at 50 %), e_n and ξ_max against the exact
+    values at their own speed (HeadOn), as at 10 cm/s."""
     items = [Impact("pair", 0.05, 0.05, 100.0), Impact("pair", 0.05, 0.11, 100.0),
              Impact("wall", 0.05, 0.0, 100.0), Impact("pair", 0.05, 0.05, 10.0)]
     rs = impacts(items, 5e-6)
     for r in rs:
         ex = HeadOn(8e6, 800.0, r.meff, r.impact.g_n)
         assert math.isfinite(r.restitution_n)
-        assert r.restitution_n == pytest.approx(ex.restitution(), rel=5e-3)  # ≲ γ_N dt
+        # 1e-4, the acceptance bound at 50 steps, holds at 22 with the crossing correction:
+        # measured 5.9e-6 here (touch phase 0.37), at most 2.1e-5 (2.2e-5 clamped) over 16
+        # phases of cases.head_on(steps_per_contact=22 + φ).
+        assert r.restitution_n == pytest.approx(ex.restitution(), rel=1e-4)
+        # ξ_max is read from a parabola through the samples: 3.4e-3 at 22 steps.
         assert r.max_overlap == pytest.approx(ex.max_overlap, rel=5e-3)
         assert r.max_overlap < 0.1 * min(r.impact.r_a, r.impact.r_b or r.impact.r_a)
         assert r.restitution_n < 1.0  # energy only lost
-    assert rs[0].restitution_n == pytest.approx(rs[3].restitution_n, rel=1e-12)
 
 
 def test_dense_pile_comes_to_rest_without_creep_explosion():
@@ -96,11 +100,20 @@ def test_dense_pile_comes_to_rest_without_creep_explosion():
     sim.close()
 
 
-def test_19_rad_per_s_for_many_revolutions_keeps_its_energy_ledger():
+#: Energy-ledger residual |W − ΔE − D| / D allowed over the 10 revolutions, per scheme. Gear
+#: books the dashpot and friction power at the corrected velocities, to second order in dt;
+#: what remains is the crossing correction's elastic work, booked nowhere (docs/model.md):
+#: measured 1.8e-5. Verlet evaluates them at the half-step velocity, so its booked dissipation
+#: is first order in dt: measured −2.6e-3. Each bound is about 4–10× the measurement.
+LEDGER_BOUND = {"gear5": 2e-4, "verlet": 1e-2}
+
+
+@pytest.mark.parametrize("scheme", ["gear5", "verlet"])
+def test_19_rad_per_s_for_many_revolutions_keeps_its_energy_ledger(scheme):
     """12 grains in a 3.2 cm drum at Ω = 19 rad/s for 10 revolutions: stable, and the work of
-    the wall equals ΔE + dissipation to 1 %."""
+    the wall equals ΔE + dissipation to the scheme's own order (LEDGER_BOUND)."""
     sc = load_scene({"name": "fast", "grains": {"count": 12, "radius": [0.05, 0.11], "seed": 7},
-                     "mill": {"diameter": 3.2, "omega": 19.0},
+                     "mill": {"diameter": 3.2, "omega": 19.0}, "integrator": {"scheme": scheme},
                      "run": {**NO_PHASES, "frame_interval": 5e-6},
                      "engine": {"steps_per_call": 5000}})
     sim = Simulation(sc, track_dissipation=True)
@@ -110,7 +123,8 @@ def test_19_rad_per_s_for_many_revolutions_keeps_its_energy_ledger():
     e1 = sim.energies()["total"]
     dn, dt_ = sim.dissipated
     assert sim.wall_work > 0
-    assert abs(sim.wall_work - (e1 - e0) - dn - dt_) < 1e-2 * (dn + dt_)
+    residual = (sim.wall_work - (e1 - e0) - dn - dt_) / (dn + dt_)
+    assert abs(residual) < LEDGER_BOUND[scheme], residual
     sim.close()
 
 
