@@ -41,7 +41,7 @@ def make_forces(spec: Spec, st: State, access: GrainAccess, integ: Integrator,
     listed_pair, pair_kinematics = _make_pair_geometry(spec, st, access, integ)
     grain_forces = _make_grain_forces(spec, st, access, integ, contact, bounds, listed_pair,
                                       pair_kinematics)
-    crossing = _make_crossing(st, access, integ, contact, pair_kinematics)
+    crossing = _make_crossing(spec, st, access, integ, contact, pair_kinematics)
     forces = _make_sweep(spec, st, grain_forces, crossing)
     return Forces(listed_pair=listed_pair, pair_kinematics=pair_kinematics,
                   grain_forces=grain_forces, crossing=crossing, forces=forces)
@@ -155,9 +155,12 @@ def _make_grain_forces(spec: Spec, st: State, access: GrainAccess, integ: Integr
                     dp = xpi - st.x_prev[j]
                     dp2 = dp.dot(dp)
                     if dp2 < rsum * rsum:  # touching before too (else: an onset)
-                        dfn, _dpn = onset(overlap, rsum - ti.sqrt(dp2), True, False, vn, meff,
-                                          pk)
+                        dfn, dpn, dft, dpt = onset(overlap, rsum - ti.sqrt(dp2), True, False,
+                                                   vn, gt, meff, pk)
                         fn += dfn
+                        ft += dft
+                        pn += dpn
+                        pt += dpt
                 f = fn * nrm + ft * t
                 fi += ti.Vector([f[0], f[1], -ri * ft])
                 # A plain load and store, not +=: in a parallel loop (the "strips" step) a
@@ -187,32 +190,39 @@ def _make_grain_forces(spec: Spec, st: State, access: GrainAccess, integ: Integr
     return grain_forces
 
 
-def _make_crossing(st: State, access: GrainAccess, integ: Integrator, contact: ContactLaw,
-                   pair_kinematics: Callable) -> Callable:
+def _make_crossing(spec: Spec, st: State, access: GrainAccess, integ: Integrator,
+                   contact: ContactLaw, pair_kinematics: Callable) -> Callable:
     pos, velocity, onset = access.pos, integ.velocity, contact.onset
-    radius, mass = st.radius, st.mass
+    radius, mass, pair_index = st.radius, st.mass, contact.pair_index
+    # The tangential force's jump (contacts/crossing.py): laws without memory only.
+    friction = spec.tangential and contact.history == 0
 
     @ti.func
     def crossing(k):
         """The crossing correction of entry k of the crossing list (a pair whose overlap
         changed sign since the previous force evaluation), added to both grains' st.force;
-        returns its dissipation rate (erg/s)."""
+        returns its normal and tangential dissipation rates (erg/s)."""
         i, j = st.cross_i[k], st.cross_j[k]
         xi, vi, ri = pos(i), velocity(i), radius[i]
         d = xi - pos(j)
         dist2 = d.dot(d)
         rsum = ri + radius[j]
-        nrm, _t, overlap, vn, _gt, meff, _rj = pair_kinematics(xi, vi, ri, mass[i], j, d, dist2)
+        nrm, t, overlap, vn, gt, meff, rj = pair_kinematics(xi, vi, ri, mass[i], j, d, dist2)
         dp = st.x_prev[i] - st.x_prev[j]
         overlap_prev = rsum - ti.sqrt(dp.dot(dp))
-        fn, pn = onset(overlap, overlap_prev, dist2 < rsum * rsum, True, vn, meff,
-                       contact.pair_index(i, j))
-        f = fn * nrm  # normal only: no torque
+        fn, pn, ft, pt = onset(overlap, overlap_prev, dist2 < rsum * rsum, True, vn, gt, meff,
+                               pair_index(i, j))
         # Plain loads and stores, as in grain_forces (the strips step calls this in a
         # parallel loop, where += would be an atomic).
-        st.force[i] = st.force[i] + ti.Vector([f[0], f[1], 0.0])
-        st.force[j] = st.force[j] + ti.Vector([-f[0], -f[1], 0.0])
-        return pn
+        if ti.static(friction):
+            f = fn * nrm + ft * t
+            st.force[i] = st.force[i] + ti.Vector([f[0], f[1], -ri * ft])
+            st.force[j] = st.force[j] + ti.Vector([-f[0], -f[1], -rj * ft])
+        else:
+            f = fn * nrm  # normal only: no torque
+            st.force[i] = st.force[i] + ti.Vector([f[0], f[1], 0.0])
+            st.force[j] = st.force[j] + ti.Vector([-f[0], -f[1], 0.0])
+        return pn, pt
 
     return crossing
 
@@ -252,9 +262,10 @@ def _make_sweep(spec: Spec, st: State, grain_forces: Callable, crossing: Callabl
             # The pairs that crossed, in the order found: few per step, kept out of the loop
             # above so its hot path stays as small as without the correction.
             for k in range(n_cross):
-                pn = crossing(k)
+                pn, pt = crossing(k)
                 if ti.static(track):
                     power_n += pn
+                    power_t += pt
         return torque, power_n, power_t
 
     return forces

@@ -77,8 +77,9 @@ def make_wall_contact(spec: Spec, st: State, access: GrainAccess,
                 st.pressure[i] += fn
                 access.record_contact(i, code, fn, ft)
         if ti.static(crossings and not rec):
-            dfn, dpn = onset(xi, xi_prev, touching, touching != (xi_prev > 0.0), vn, meff, pk)
-            fn, pn = fn + dfn, pn + dpn
+            dfn, dpn, dft, dpt = onset(xi, xi_prev, touching, touching != (xi_prev > 0.0), vn,
+                                       gt, meff, pk)
+            fn, pn, ft, pt = fn + dfn, pn + dpn, ft + dft, pt + dpt
         else:
             if ti.static(not rec):
                 forget(i, hb)

@@ -101,8 +101,8 @@ def make_history_law(spec: Spec, coeffs: Callable, hertz: bool) -> ContactLaw:
         return fn, 0.0, pn, 0.0
 
     @ti.func
-    def no_onset(xi, xi_prev, touching, crossed, vn, meff, pk):
-        return 0.0, 0.0
+    def no_onset(xi, xi_prev, touching, crossed, vn, gt, meff, pk):
+        return 0.0, 0.0, 0.0, 0.0
 
     # Hertz's normal force rises from zero as ξ^{3/2} with no jump and no kink to correct.
     onset = no_onset if hertz else make_crossing_correction(spec, normal_law, coeffs)

@@ -78,9 +78,9 @@ def _make_pair_forces(spec: Spec, st: State, f: StepParts, pair_f, pair_p) -> Ca
                 if ti.static(crossings):
                     if crossed or ti.static(clamp):  # else onset() is zero
                         dp = xpi - st.x_prev[j]
-                        dfn, dpn = onset(overlap, rsum - ti.sqrt(dp.dot(dp)), touching, crossed,
-                                         vn, meff, pk)
-                        fn, pn = fn + dfn, pn + dpn
+                        dfn, dpn, dft, dpt = onset(overlap, rsum - ti.sqrt(dp.dot(dp)), touching,
+                                                   crossed, vn, gt, meff, pk)
+                        fn, pn, ft, pt = fn + dfn, pn + dpn, ft + dft, pt + dpt
                 fv = fn * nrm + ft * t
                 fx, fy = fv[0], fv[1]
             if ti.static(history):

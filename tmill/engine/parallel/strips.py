@@ -158,9 +158,10 @@ def _make_strip_work(spec: Spec, st: State, f: StepParts, end: StepEnd, sf: _Str
                 power_t += pt_i
         if ti.static(crossings):
             for k in range(cross_lo[s], n_cross):
-                pn = crossing(k)
+                pn, pt = crossing(k)
                 if ti.static(track):
                     power_n += pn
+                    power_t += pt
         strip_part[s] = ti.Vector([torque, power_n, power_t, 0.0])
 
     @ti.func
