@@ -3,7 +3,7 @@
 
 References: closed forms (tmill.validation.history_exact) and an independent RK4 integration
 of the law in numpy at 600 steps per contact (tmill.validation.history_reference; its ε_t
-within 3e-5 and e_n within 2e-6 of the same at 4000 steps, far below what the tests bound). Each
+within 1e-8 and e_n within 3e-8 of the same at 4000 steps, far below what the tests bound). Each
 tolerance is stated with the error it bounds; the measured errors are in docs/model.md and in
 docs/accuracy/ (`tmill accuracy`), whose convergence study of these laws runs there rather
 than here (slow)."""

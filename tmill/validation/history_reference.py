@@ -27,8 +27,9 @@ import numpy as np
 
 from tmill.validation.reference import ReferenceResult, _Discs, _integrate, _touch_state
 
-#: Sub-steps of a step inside which the law switches (or the contact ends).
-SUB = 64
+#: Sub-steps of a step inside which the law switches (or the contact ends), and how many
+#: times such a sub-step is refined again.
+SUB, DEPTH = 64, 2
 #: Relative distance from the cap within which a contact counts as sliding (round-off of the
 #: projection is ~10⁻¹⁶).
 SLIDE_TOL = 1e-9
@@ -132,15 +133,27 @@ class _HistoryDiscs(_Discs):
         return out
 
     def step(self, st: np.ndarray, hh: np.ndarray) -> np.ndarray:
-        """One projected RK4 step, redone in ``SUB`` projected sub-steps where the law switches
-        inside it."""
+        """One projected RK4 step, refined where the law switches inside it (and, for Hertz,
+        from touch): see :meth:`advance`."""
+        return self.advance(st, hh, DEPTH)
+
+    def advance(self, st: np.ndarray, hh: np.ndarray, depth: int) -> np.ndarray:
+        """A projected RK4 step of ``hh`` (K,) from ``st``, redone as ``SUB`` sub-steps where
+        the law switches inside it, each of those refined the same way ``depth`` − 1 more
+        times. Where a sliding contact sticks again its spring leaves the cap somewhere inside
+        a step, and projecting only at step ends misplaces it by O(step): refined twice, that
+        is SUB² times smaller."""
         new = self.project(self.rk4(st, hh))
         kink = (self.regime(new) != self.regime(st)) & (hh > 0.0)
-        if kink.any():
+        if self.law.hertz:
+            # From touch √(ξ R_eff) rises as √t, and the dashpots with it: over that first
+            # step RK4 would lose its order.
+            kink |= (self.normal(st)[1] <= 0.0) & (self.normal(new)[1] > 0.0) & (hh > 0.0)
+        if depth > 0 and kink.any():
             fine = st.copy()
             sub = np.where(kink, hh / SUB, 0.0)
             for _ in range(SUB):
-                fine = self.project(self.rk4(fine, sub))
+                fine = self.advance(fine, sub, depth - 1)
             new = np.where(kink[:, None], fine, new)
         return new
 
