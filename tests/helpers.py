@@ -118,6 +118,25 @@ def write_run(
     return path
 
 
+def dense_bed(n_side: int, seed: int, jitter: float = 0.015) -> tuple[np.ndarray, ...]:
+    """Jittered triangular lattice of polydisperse discs: (pos, radius, pressure, pairs, fn)."""
+    from tmill.analysis.maps import close_pairs
+
+    rng = np.random.default_rng(seed)
+    k = np.arange(n_side * n_side)
+    r, c = k // n_side, k % n_side
+    pos = np.stack([0.15 * (c + 0.5 * (r % 2)), 0.15 * np.sqrt(3) / 2 * r], axis=1)
+    pos = pos + rng.uniform(-jitter, jitter, pos.shape)
+    rad = rng.uniform(0.07, 0.095, len(k))
+    i, j = close_pairs(pos, rad)
+    overlap = rad[i] + rad[j] - np.hypot(*(pos[i] - pos[j]).T)
+    fn = 1.0e5 * overlap * rng.lognormal(0.0, 0.5, len(i))
+    p = (np.bincount(i, fn, len(k)) + np.bincount(j, fn, len(k))).astype(np.float64)
+    if np.median(p) > 0:  # about half the grains strong (a tiny bed may have no contacts)
+        p *= 1000.0 / np.median(p)
+    return pos, rad, p, np.stack([i, j], axis=1), fn
+
+
 def row_frame(p_middle: float = 5000.0, y: float = -3.0) -> dict:
     """A compressed row of 5 grains (R = 0.1 cm) at height y; grain 2 has pressure p_middle."""
     pos = np.stack([np.arange(5) * 0.19 - 0.38, np.full(5, y)], axis=1)

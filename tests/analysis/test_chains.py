@@ -10,6 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from helpers import dense_bed
 from tmill.analysis.chains import (
     PAPER_RULE,
     ChainRule,
@@ -17,7 +18,6 @@ from tmill.analysis.chains import (
     connected_components,
     label_chains,
 )
-from tmill.analysis.maps import close_pairs
 from tmill.frame import Contacts, Frame
 
 R = 0.1  # cm, grain radius of the hand-made rows
@@ -38,23 +38,6 @@ def row(n: int = 5, kink_deg: float = 0.0, at: int = 2) -> np.ndarray:
 
 def chain_pairs(n: int) -> np.ndarray:
     return np.stack([np.arange(n - 1), np.arange(1, n)], axis=1)
-
-
-def dense_bed(n_side: int, seed: int, jitter: float = 0.015) -> tuple[np.ndarray, ...]:
-    """Jittered triangular lattice of polydisperse discs: (pos, radius, pressure, pairs, fn)."""
-    rng = np.random.default_rng(seed)
-    k = np.arange(n_side * n_side)
-    r, c = k // n_side, k % n_side
-    pos = np.stack([0.15 * (c + 0.5 * (r % 2)), 0.15 * np.sqrt(3) / 2 * r], axis=1)
-    pos = pos + rng.uniform(-jitter, jitter, pos.shape)
-    rad = rng.uniform(0.07, 0.095, len(k))
-    i, j = close_pairs(pos, rad)
-    overlap = rad[i] + rad[j] - np.hypot(*(pos[i] - pos[j]).T)
-    fn = 1.0e5 * overlap * rng.lognormal(0.0, 0.5, len(i))
-    p = (np.bincount(i, fn, len(k)) + np.bincount(j, fn, len(k))).astype(np.float64)
-    if np.median(p) > 0:  # about half the grains strong (a tiny bed may have no contacts)
-        p *= 1000.0 / np.median(p)
-    return pos, rad, p, np.stack([i, j], axis=1), fn
 
 
 # ---------------------------------------------------------------------------------------------
@@ -88,8 +71,11 @@ def reference_labels(pos, p, pairs, fn, threshold, alignment, criterion):
             for y in range(x + 1, len(nb)):
                 i, j = nb[x], nb[y]
                 dot = u[i][0] * u[j][0] + u[i][1] * u[j][1]
+                cross = u[i][0] * u[j][1] - u[i][1] * u[j][0]
                 if criterion == "collinear":
                     ok, score = dot <= -alignment, dot
+                elif criterion == "cross":
+                    ok, score = abs(cross) < alignment, abs(cross)
                 else:
                     ok, score = abs(dot) < alignment, abs(dot)
                 if ok and score < best_score:
@@ -263,6 +249,8 @@ def test_bad_settings_raise_value_error():
         ForceChains().labels  # noqa: B018
     with pytest.raises(ValueError, match="criterion"):
         ChainRule(criterion="straight")
+    with pytest.raises(ValueError, match="linking"):
+        ChainRule(linking="greedy")
 
 
 def test_one_rule_gives_every_default():
@@ -275,7 +263,7 @@ def test_one_rule_gives_every_default():
     from tmill.analysis.statistics import RunStatistics
     from tmill.commands.analyze import add_chain_options
 
-    assert PAPER_RULE == ChainRule(1000.0, 0.85, "collinear")
+    assert PAPER_RULE == ChainRule(1000.0, 0.85, "collinear", "mutual")
     assert ForceChains().rule == PAPER_RULE
     assert ForceChains.of(PAPER_RULE).rule == PAPER_RULE
     assert RunStatistics().rule == PAPER_RULE
@@ -283,10 +271,11 @@ def test_one_rule_gives_every_default():
     parser = argparse.ArgumentParser()
     add_chain_options(parser)
     args = parser.parse_args([])
-    assert ChainRule(args.threshold, args.alignment, args.criterion) == PAPER_RULE
-    other = ChainRule(2000, 0.9, "printed")
-    assert ForceChains.of(other).threshold == 2000.0 and other.as_dict() == {
-        "threshold": 2000.0, "alignment": 0.9, "criterion": "printed"}
+    assert ChainRule(args.threshold, args.alignment, args.criterion, args.linking) == PAPER_RULE
+    assert args.pressure_walls is True
+    other = ChainRule(2000, 0.9, "printed", "maximal")
+    assert ForceChains.of(other).rule == other and other.as_dict() == {
+        "threshold": 2000.0, "alignment": 0.9, "criterion": "printed", "linking": "maximal"}
 
 
 # ---------------------------------------------------------------------------------------------
@@ -331,7 +320,7 @@ def test_invariant_under_rotation_translation_and_relabelling(seed):
     jitter=st.floats(0.0, 0.03),
     threshold=st.sampled_from([0.0, 500.0, 1000.0, 1500.0]),
     alignment=st.floats(0.0, 1.0),
-    criterion=st.sampled_from(["collinear", "printed"]),
+    criterion=st.sampled_from(["collinear", "printed", "cross"]),
     use_fn=st.booleans(),
 )
 def test_random_packings_obey_the_three_rules(
@@ -361,6 +350,8 @@ def test_random_packings_obey_the_three_rules(
         dot = float(ui @ uj)
         if criterion == "collinear":
             assert dot <= -alignment + 1e-12  # 1e-12: rounding of a recomputed dot product
+        elif criterion == "cross":
+            assert abs(ui[0] * uj[1] - ui[1] * uj[0]) < alignment + 1e-12
         else:
             assert abs(dot) < alignment + 1e-12
     # Chains are connected components with L ≥ 2, canonical order.

@@ -68,7 +68,8 @@ def test_analyze_options_change_the_rule(run, tmp_path, capsys):
     assert main(["analyze", str(run), "--summary", str(summary), "--quiet",
                  "--threshold", "2000", "--criterion", "printed", "--stride", "2"]) == 0
     s = json.loads(summary.read_text())
-    assert s["chain_rule"] == {"threshold": 2000.0, "alignment": 0.85, "criterion": "printed"}
+    assert s["chain_rule"] == {"threshold": 2000.0, "alignment": 0.85, "criterion": "printed",
+                               "linking": "mutual"}
     assert s["frames"] == 6
     assert main(["analyze", str(run), "--quiet", "--alignment", "1.5"]) == 2
     assert "alignment must be in [0, 1]" in one_line_error(capsys)

@@ -14,7 +14,8 @@ from typing import Any
 
 #: Public name → the submodule that defines it.
 _EXPORTS = {
-    "CRITERIA": "rule", "PAPER_RULE": "rule", "ChainRule": "rule",
+    "CRITERIA": "rule", "LINKINGS": "rule", "PAPER_RULE": "rule", "ChainRule": "rule",
+    "grain_pressure": "pressure",
     "ForceChains": "chains", "connected_components": "chains", "label_chains": "chains",
     "RunStatistics": "statistics",
 }

@@ -6,7 +6,8 @@ numpy only. The rule, for a frame with pressures P (N,) and grain–grain contac
 2. every strong grain k looks at its strong contact partners. Among all pairs (i, j) of them it
    takes the pair that satisfies the alignment criterion best — ``"collinear"`` (default): the most
    nearly opposite pair, accepted if u_ki·u_kj ≤ −alignment; ``"printed"`` (the paper's literal
-   inequality): the most nearly perpendicular pair, accepted if |u_ki·u_kj| < alignment. If a pair
+   inequality): the most nearly perpendicular pair, accepted if |u_ki·u_kj| < alignment;
+   ``"cross"``: the pair of smallest |u_ki × u_kj|, accepted if it is < alignment. If a pair
    is accepted k *links* to i and j; otherwise k links to its single strongest strong partner;
 3. a contact is a chain *bond* only if both grains link to each other, so no grain has more than two
    bonds and a grain with two bonds satisfies the alignment criterion with them;
@@ -15,6 +16,8 @@ numpy only. The rule, for a frame with pressures P (N,) and grain–grain contac
 
 "Strongest" means the largest contact normal force F_N when ``fn`` is given, else the largest
 partner pressure P_j. Exact ties (in score or strength) go to the smallest partner index.
+With ``linking="maximal"`` rules 2–3 are replaced by a maximal set of bonds
+(:func:`tmill.analysis.linking.maximal_bonds`); rules 1, 4 and 5 stay.
 """
 
 from __future__ import annotations
@@ -23,12 +26,13 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
-from tmill.analysis.rule import CRITERIA, PAPER_RULE, ChainRule
+from tmill.analysis.linking import maximal_bonds, pair_score
+from tmill.analysis.rule import CRITERIA, LINKINGS, PAPER_RULE, ChainRule, Criterion, Linking
 
 if TYPE_CHECKING:  # pragma: no cover
     from tmill.frame import Frame
 
-__all__ = ["CRITERIA", "PAPER_RULE", "ChainRule", "ForceChains", "connected_components",
+__all__ = ["CRITERIA", "LINKINGS", "PAPER_RULE", "ChainRule", "ForceChains", "connected_components",
            "label_chains"]
 
 
@@ -178,14 +182,9 @@ def _choose_links(t: _Partners, alignment: float, criterion: str) -> tuple[np.nd
     link1 = np.full(nrow, -1, dtype=np.int64)
     if width >= 2:
         p, q = np.triu_indices(width, 1)  # column pairs in lexicographic order (tie-break)
-        dot = t.ux[:, p] * t.ux[:, q] + t.uy[:, p] * t.uy[:, q]  # (rows, pairs)
+        score, ok = pair_score(t.ux[:, p], t.uy[:, p], t.ux[:, q], t.uy[:, q], alignment,
+                               criterion)  # (rows, pairs)
         valid = q[None, :] < t.deg[t.rows][:, None]
-        if criterion == "collinear":
-            score = dot
-            ok = dot <= -alignment
-        else:
-            score = np.abs(dot)
-            ok = score < alignment
         score = np.where(valid & ok, score, np.inf)
         k = np.argmin(score, axis=1)
         paired = np.isfinite(score[ridx, k])
@@ -238,10 +237,13 @@ def _label(
     if a.shape[0] == 0:
         return (np.full(n, -1, dtype=np.int64), np.zeros((0, 2), dtype=np.int64),
                 np.zeros(0, dtype=np.int64), links)
-    table = _partner_table(pos, pressure, a, b, w)
-    links[table.rows, 0], links[table.rows, 1] = _choose_links(
-        table, rule.alignment, rule.criterion)
-    bonds = _mutual_bonds(table.rows, links)
+    if rule.linking == "maximal":
+        bonds, links = maximal_bonds(pos, pressure, a, b, w, rule.alignment, rule.criterion)
+    else:
+        table = _partner_table(pos, pressure, a, b, w)
+        links[table.rows, 0], links[table.rows, 1] = _choose_links(
+            table, rule.alignment, rule.criterion)
+        bonds = _mutual_bonds(table.rows, links)
     labels, lengths = _canonical_labels(n, bonds)
     return labels, bonds, lengths, links
 
@@ -253,8 +255,9 @@ def label_chains(
     pairs: np.ndarray,
     threshold: float = PAPER_RULE.threshold,
     alignment: float = PAPER_RULE.alignment,
-    criterion: str = PAPER_RULE.criterion,
+    criterion: Criterion = PAPER_RULE.criterion,
     fn: np.ndarray | None = None,
+    linking: Linking = PAPER_RULE.linking,
 ) -> np.ndarray:
     """Force-chain label of every grain: (N,) int64, canonical, −1 for grains in no chain.
 
@@ -262,9 +265,10 @@ def label_chains(
     included), ``pairs`` (M, 2) int grain–grain contacts (no wall rows), ``threshold`` dyn,
     ``alignment`` dimensionless (0.85 ≈ a bend of at most 31.8° for ``"collinear"``), ``fn`` (M,)
     optional normal force of each pair in dyn (decides the "strongest" partner; without it the
-    partner's pressure decides). See the module docstring for the rule.
+    partner's pressure decides), ``criterion`` and ``linking`` the readings of the paper's rule
+    (:mod:`tmill.analysis.rule`). See the module docstring for the rule.
     """
-    return ForceChains(threshold, alignment, criterion).compute(
+    return ForceChains(threshold, alignment, criterion, linking).compute(
         position, radius, pressure, pairs, fn=fn
     ).labels
 
@@ -281,15 +285,16 @@ class ForceChains:
         self,
         threshold: float = PAPER_RULE.threshold,
         alignment: float = PAPER_RULE.alignment,
-        criterion: str = PAPER_RULE.criterion,
+        criterion: Criterion = PAPER_RULE.criterion,
+        linking: Linking = PAPER_RULE.linking,
     ) -> None:
-        self.rule = ChainRule(threshold, alignment, criterion)
+        self.rule = ChainRule(threshold, alignment, criterion, linking)
         self._result: dict[str, Any] | None = None
 
     @classmethod
     def of(cls, rule: ChainRule) -> ForceChains:
         """A labeller for ``rule``."""
-        return cls(rule.threshold, rule.alignment, rule.criterion)
+        return cls(rule.threshold, rule.alignment, rule.criterion, rule.linking)
 
     @property
     def threshold(self) -> float:
@@ -302,9 +307,14 @@ class ForceChains:
         return self.rule.alignment
 
     @property
-    def criterion(self) -> str:
-        """``"collinear"`` or ``"printed"``."""
+    def criterion(self) -> Criterion:
+        """How condition (3) is read: ``"collinear"``, ``"printed"`` or ``"cross"``."""
         return self.rule.criterion
+
+    @property
+    def linking(self) -> Linking:
+        """Which bonds are kept: ``"mutual"`` or ``"maximal"``."""
+        return self.rule.linking
 
     def compute(
         self,

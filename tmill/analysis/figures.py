@@ -14,12 +14,14 @@ from __future__ import annotations
 
 import os
 from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from tmill.analysis.chains import PAPER_RULE, ChainRule, ForceChains
+from tmill.analysis.pressure import grain_pressure
 from tmill.errors import OutputError
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -160,13 +162,17 @@ def _shared_max(values: list[np.ndarray], q: float = 99.0) -> float:
     return top if top > 0 else 1.0
 
 
-def figure1(frames: Sequence[Frame], labels: Sequence[str], rule: ChainRule = PAPER_RULE) -> Any:
-    """Fig. 1: snapshots (pressure colours, chain bonds by ``rule``) of one frame per run, side
-    by side; the colour scale tops at 5× the rule's threshold (dyn)."""
+def figure1(frames: Sequence[Frame], labels: Sequence[str], rule: ChainRule = PAPER_RULE,
+            pressure_walls: bool = True) -> Any:
+    """Fig. 1: snapshots (pressure colours, chain bonds by ``rule``; P_i with or without the
+    wall contacts) of one frame per run, side by side; the colour scale tops at 5× the rule's
+    threshold (dyn)."""
     fig = _figure((4.6 * len(frames), 4.2))
     axes = fig.subplots(1, len(frames), squeeze=False)[0]
     for ax, frame, label in zip(axes, frames, labels, strict=True):
-        ForceChains.of(rule).compute_frame(frame).plot(ax, vmax=5.0 * rule.threshold)
+        shown = replace(frame, pressure=grain_pressure(frame.pressure, frame.contacts,
+                                                       pressure_walls))
+        ForceChains.of(rule).compute_frame(shown).plot(ax, vmax=5.0 * rule.threshold)
         if frame.drum_diameter:
             from matplotlib.patches import Circle
 
@@ -290,7 +296,8 @@ def draw_figures(
     labels = [regime_label(st) for st in stats_list]
     first = stats_list[0]
     if frames is not None:
-        written += _save(figure1(frames, labels, first.rule), out, "fig1", True, formats)
+        written += _save(figure1(frames, labels, first.rule, first.pressure_walls), out, "fig1",
+                         True, formats)
     written += _save(figure2(stats_list), out, "fig2", True, formats)
     written += _save(figure3(stats_list), out, "fig3", True, formats)
     pmax, dmax = map_scales(stats_list)

@@ -5,12 +5,13 @@ and where the stress maximum sits. numpy only; cgs units (cm, dyn).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from tmill.neighbours_np import pairs_within
 
-__all__ = ["PressureMaps", "StressMaximum", "close_pairs", "stress_maximum"]
+__all__ = ["PressureMaps", "StressMaximum", "close_pairs", "stress_maximum", "stress_summary"]
 
 
 def close_pairs(
@@ -246,3 +247,28 @@ class PressureMaps:
             "high_nonchain_per_frame": self.high_count_nonchain.ravel(),
             "high_chain_per_frame": self.high_count_chain.ravel(),
         }
+
+
+def stress_summary(maps: PressureMaps, angle: np.ndarray, wall_distance: np.ndarray,
+                   drum: bool) -> dict[str, Any]:
+    """Where the stress maximum sits, as the run summary reports it: the peak of the smoothed
+    map of grains with P_i > ``maps.high`` per frame (``angle_deg`` from the bottom, degrees;
+    ``distance_from_wall``, cm; ``peak_per_frame_per_cm2``), plus the circular-mean ``angle``
+    (rad, (K,)) and median ``wall_distance`` (cm, (K,)) of all such grain-frames. Without a
+    ``drum`` there is no wall: its distances are NaN."""
+    sm = maps.stress_maximum(smooth=1)
+    out: dict[str, Any] = {
+        "x": sm.x, "y": sm.y, "angle_deg": sm.angle_deg,
+        "distance_from_wall": sm.distance_from_wall,
+        "peak_per_frame_per_cm2": sm.value / maps.cell_area,
+        "threshold": maps.high, "events": int(angle.size),
+        "events_mean_angle_deg": float("nan"), "events_median_wall_distance": float("nan"),
+    }
+    if angle.size:
+        out["events_mean_angle_deg"] = float(np.degrees(np.arctan2(
+            np.sin(angle).mean(), np.cos(angle).mean())))
+        out["events_median_wall_distance"] = float(np.median(wall_distance))
+    if not drum:
+        out["distance_from_wall"] = float("nan")
+        out["events_median_wall_distance"] = float("nan")
+    return out

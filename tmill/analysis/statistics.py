@@ -38,7 +38,9 @@ from tmill.analysis.accumulators import (
 )
 from tmill.analysis.chains import PAPER_RULE, ChainRule, ForceChains
 from tmill.analysis.fits import block_sem, exponential_fit, linear_fit, spearman
-from tmill.analysis.maps import PressureMaps
+from tmill.analysis.maps import PressureMaps, stress_summary
+from tmill.analysis.pressure import grain_pressure
+from tmill.analysis.rule import Criterion, Linking
 from tmill.analysis.species import SpeciesSplit
 from tmill.analysis.summary import CSV_NAMES, format_summary, json_ready, write_json, write_tables
 from tmill.errors import RunFileError
@@ -76,8 +78,10 @@ def open_run(path: str | os.PathLike) -> RunFile:
 class RunStatistics:
     """Paper statistics of one run (compute-object style: configure, compute, read results).
 
-    Settings: force-chain rule (``threshold`` dyn, ``alignment``, ``criterion``; defaults
-    :data:`tmill.analysis.chains.PAPER_RULE`); ``levels`` (dyn) the thresholds P of fig. 3;
+    Settings: force-chain rule (``threshold`` dyn, ``alignment``, ``criterion``, ``linking``;
+    defaults :data:`tmill.analysis.chains.PAPER_RULE`); ``pressure_walls``: P_i with the wall
+    contacts (as recorded, default) or without them (:func:`tmill.analysis.pressure.
+    grain_pressure`), in everything here; ``levels`` (dyn) the thresholds P of fig. 3;
     ``high`` (dyn) the threshold of the high-pressure maps (the paper: 3000); ``bins`` map cells
     per side; ``neighbourhood`` the radius of the P^(av) neighbourhood in mean radii (the paper:
     4); ``start``, ``stop``, ``stride`` select frames; ``min_fit_count`` the smallest chain count
@@ -89,7 +93,7 @@ class RunStatistics:
         self,
         threshold: float = PAPER_RULE.threshold,
         alignment: float = PAPER_RULE.alignment,
-        criterion: str = PAPER_RULE.criterion,
+        criterion: Criterion = PAPER_RULE.criterion,
         levels: tuple[float, ...] = LEVELS,
         high: float = 3000.0,
         bins: int = 40,
@@ -100,8 +104,11 @@ class RunStatistics:
         min_fit_count: int = 3,
         min_chains: int = 5,
         by_species: bool = False,
+        linking: Linking = PAPER_RULE.linking,
+        pressure_walls: bool = True,
     ) -> None:
-        self.chains = ForceChains(threshold, alignment, criterion)
+        self.chains = ForceChains(threshold, alignment, criterion, linking)
+        self.pressure_walls = bool(pressure_walls)
         self.levels = tuple(float(x) for x in levels)
         self.high = float(high)
         self.bins = int(bins)
@@ -164,8 +171,8 @@ class RunStatistics:
             feed.append(self.species)
         for t, k in enumerate(frames):
             pos = np.asarray(position[t], dtype=np.float64)
-            p = np.asarray(pressure[t], dtype=np.float64)
             c = rf.contacts(int(k))
+            p = grain_pressure(pressure[t], c, self.pressure_walls)
             fc = self.chains.compute(pos, rf.radius, p, c.grain_pairs(),
                                      fn=np.asarray(c.fn)[c.j >= 0])
             fr = AnalysedFrame(t, pos, p, fc, None if velocity is None else velocity[t],
@@ -366,27 +373,12 @@ class RunStatistics:
 
     @property
     def stress_max(self) -> dict[str, Any]:
-        """Where the stress maximum sits: the peak of the smoothed map of grains with P_i > high
-        per frame (angle from the bottom in degrees, distance from the wall in cm), plus the
-        circular-mean angle and median wall distance of all P_i > high grain-frames."""
+        """Where the stress maximum sits (:func:`tmill.analysis.maps.stress_summary`: the peak of
+        the smoothed map of grains with P_i > high per frame, angle from the bottom in degrees
+        and distance from the wall in cm, and the same of all P_i > high grain-frames)."""
         self._need()
-        sm = self.maps.stress_maximum(smooth=1)
-        angle = self.event_angle
-        out: dict[str, Any] = {
-            "x": sm.x, "y": sm.y, "angle_deg": sm.angle_deg,
-            "distance_from_wall": sm.distance_from_wall,
-            "peak_per_frame_per_cm2": sm.value / self.maps.cell_area,
-            "threshold": self.high, "events": int(angle.size),
-            "events_mean_angle_deg": float("nan"), "events_median_wall_distance": float("nan"),
-        }
-        if angle.size:
-            out["events_mean_angle_deg"] = float(np.degrees(np.arctan2(
-                np.sin(angle).mean(), np.cos(angle).mean())))
-            out["events_median_wall_distance"] = float(np.median(self.event_wall_distance))
-        if not self.drum_diameter:
-            out["distance_from_wall"] = float("nan")
-            out["events_median_wall_distance"] = float("nan")
-        return out
+        return stress_summary(self.maps, self.event_angle, self.event_wall_distance,
+                              bool(self.drum_diameter))
 
     @property
     def com_mean(self) -> tuple[float, float]:
@@ -431,7 +423,7 @@ class RunStatistics:
             "time_start": float(self.time[0]), "time_end": float(self.time[-1]),
             "grains": self.n_grains, "total_mass": self.total_mass,
             "drum_diameter": self.drum_diameter, "drum_omega": self.drum_omega_scene,
-            "chain_rule": self.rule.as_dict(),
+            "chain_rule": self.rule.as_dict(), "pressure_walls": self.pressure_walls,
             "pressure_mean": self.pressure_mean,
             "pressure_fraction_above": self.pressure_fraction_above,
             "com_x_mean": x, "com_y_mean": y, "com_angle_deg": self.com_angle_deg,

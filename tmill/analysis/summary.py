@@ -134,7 +134,8 @@ def format_summary(s: dict[str, Any]) -> str:
         f" .. {_fmt(s['time_end'], '.3f')} s; {s['grains']} grains, drum Ω = "
         f"{_fmt(s['drum_omega'], '.3g', 'rad/s')}",
         f"  chain rule        P > {rule['threshold']:g} dyn, {rule['criterion']}, alignment "
-        f"{rule['alignment']:g}",
+        f"{rule['alignment']:g}, {rule.get('linking', 'mutual')} links; P_i "
+        f"{'with' if s.get('pressure_walls', True) else 'without'} the walls",
         f"  pressure          mean {_fmt(s['pressure_mean'], '.4g', 'dyn')}; fraction {frac}",
         f"  chains            {_fmt(s['chains_per_frame'], '.2f')} per frame, "
         f"{_fmt(100 * s['chain_grain_fraction'], '.1f')} % of grains, mean length "

@@ -1,7 +1,9 @@
 """``tmill analyze RUN.h5``: the paper's statistics of one run (summary, JSON, CSV).
 
     tmill analyze RUN.h5 [--summary FILE.json] [--csv DIR] [--overwrite] [--by-species]
-                         [--threshold 1000] [--alignment 0.85] [--criterion collinear|printed]
+                         [--threshold 1000] [--alignment 0.85]
+                         [--criterion collinear|printed|cross] [--linking mutual|maximal]
+                         [--no-pressure-walls]
 """
 
 from __future__ import annotations
@@ -10,7 +12,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from tmill.analysis.rule import CRITERIA, PAPER_RULE, ChainRule
+from tmill.analysis.rule import CRITERIA, LINKINGS, PAPER_RULE, ChainRule
 
 
 def add_chain_options(p: argparse.ArgumentParser) -> None:
@@ -23,7 +25,14 @@ def add_chain_options(p: argparse.ArgumentParser) -> None:
                    help=f"alignment a of chain triples (default {rule.alignment:g})")
     p.add_argument("--criterion", choices=CRITERIA, default=rule.criterion,
                    help=f"collinear: u_ki.u_kj <= -a; printed: |u_ki.u_kj| < a, the paper's "
-                   f"literal inequality (default {rule.criterion})")
+                   f"literal inequality; cross: |u_ki x u_kj| < a (default {rule.criterion})")
+    p.add_argument("--linking", choices=LINKINGS, default=rule.linking,
+                   help="mutual: a bond is a mutual link of two strong grains; maximal: strong "
+                   "contacts become bonds strongest first while the rule allows (default "
+                   f"{rule.linking})")
+    p.add_argument("--pressure-walls", action=argparse.BooleanOptionalAction, default=True,
+                   help="P_i with the grains' wall contacts (default) or, with "
+                   "--no-pressure-walls, without them")
     p.add_argument("--start", type=int, default=0, help="first frame to analyse (default 0)")
     p.add_argument("--stride", type=int, default=1, help="analyse every n-th frame (default 1)")
 
@@ -33,7 +42,7 @@ def chain_rule(args: argparse.Namespace) -> ChainRule:
     from tmill.errors import TmillError
 
     try:
-        return ChainRule(args.threshold, args.alignment, args.criterion)
+        return ChainRule(args.threshold, args.alignment, args.criterion, args.linking)
     except ValueError as exc:
         raise TmillError(f"--alignment {args.alignment:g}: {exc}") from None
 
@@ -71,7 +80,8 @@ def main(args: argparse.Namespace) -> int:
         refuse_existing([Path(args.csv) / name for name in names] if args.csv else [])
     rule = chain_rule(args)
     stats = RunStatistics(rule.threshold, rule.alignment, rule.criterion, start=args.start,
-                          stride=args.stride, by_species=args.by_species)
+                          stride=args.stride, by_species=args.by_species, linking=rule.linking,
+                          pressure_walls=args.pressure_walls)
     stats.compute(args.run)
     summary = stats.summary()
     if stats.truncated:

@@ -52,7 +52,8 @@ def main(args: argparse.Namespace) -> int:
         rf = open_run(path)
         try:
             st = RunStatistics(rule.threshold, rule.alignment, rule.criterion, start=args.start,
-                               stride=args.stride)
+                               stride=args.stride, linking=rule.linking,
+                               pressure_walls=args.pressure_walls)
             st.compute(rf)
             if snapshots:
                 frames.append(rf.frame(int(st.frame_index[-1])))
