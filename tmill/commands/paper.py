@@ -1,5 +1,6 @@
-"""``tmill paper [--out DIR] [--quick]``: run the paper's three regimes, analyse them, draw every
-figure, render snapshots and write report.md (each claim of the paper: holds / does not hold).
+"""``tmill paper [--out DIR] [--quick] [--variants]``: run the paper's three regimes, analyse
+them, draw every figure, render snapshots and write report.md (each claim of the paper: holds /
+does not hold); ``--variants`` also judges the claims under each of tmill's modelling choices.
 
 The three runs go in parallel (``--jobs``), a progress bar each on a terminal; status messages
 through the ``tmill`` logger (``-q`` / ``-v``)."""
@@ -31,6 +32,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--jobs", type=int, default=None, metavar="N",
                    help="simulations at a time, each in its own process (default: one per core, "
                    "at most 3); the run files are the same for every N")
+    p.add_argument("--variants", action="store_true",
+                   help="also judge the claims under each of tmill's modelling choices (P_i "
+                   "with or without the walls, the chain rule's readings, disc or sphere "
+                   "masses: three more runs) into DIR/variants.md and the report")
     p.set_defaults(func=main)
 
 
@@ -40,7 +45,7 @@ def main(args: argparse.Namespace) -> int:
     report = run_paper(
         out=args.out, quick=args.quick, overwrite=args.overwrite, reuse=args.reuse,
         threads=args.threads, render=not args.no_render, scenes_dir=args.scenes,
-        progress=None, jobs=args.jobs,
+        progress=None, jobs=args.jobs, variants=args.variants,
     )
     print(report.read_text())
     return 0

@@ -37,13 +37,22 @@ HOLDS, FAILS, UNKNOWN = "holds", "does not hold", "undetermined"
 @dataclass(frozen=True)
 class Claim:
     """One claim of the paper: its wording, the verdict, the numbers behind it, the criterion,
-    and ``borderline`` (empty, or which deciding numbers sit near their thresholds)."""
+    ``borderline`` (empty, or which deciding numbers sit near their thresholds), a ``short``
+    name and the ``deciding`` numbers in a few words, regimes slowest first (the variants
+    table)."""
 
     claim: str
     verdict: str
     evidence: str
     criterion: str
     borderline: str = ""
+    short: str = ""
+    deciding: str = ""
+
+
+def _each(values: Sequence[str]) -> str:
+    """``"a / b / c"``: one value per regime, slowest first."""
+    return " / ".join(values)
 
 
 def _near(value: Any, threshold: float, tol: float | None = None) -> bool:
@@ -116,6 +125,20 @@ def _bottom_wall(s: dict[str, Any], flags: list[str]) -> tuple[bool | None, str]
                 f"{num(sm['events_median_wall_distance'], '.2f')} cm)")
 
 
+def _peak(sm: dict[str, Any]) -> str:
+    """The stress maximum's angle and wall distance, and how many grain-frames it rests on."""
+    if sm.get("angle_deg") is None:
+        return f"no grain above {num(sm.get('threshold'), 'g')} dyn"
+    return (f"{num(sm['angle_deg'], '.0f')}°, {num(sm.get('distance_from_wall'), '.2f')} cm "
+            f"(n = {sm.get('events', '?')})")
+
+
+def _sigmas(t: dict[str, Any]) -> str:
+    """The max-pressure trend's slope in standard errors, or "n/a"."""
+    slope, err = t.get("slope"), t.get("slope_err")
+    return num(slope / err, ".1f") if slope is not None and err else "n/a"
+
+
 def _combine(parts: Sequence[bool | None]) -> str:
     if any(p is None for p in parts):
         return UNKNOWN
@@ -131,6 +154,10 @@ def _claim_exponential(runs: Sequence[dict[str, Any]]) -> Claim:
         _combine([r[0] for r in results]), "; ".join(r[1] for r in results),
         f"in every regime: a decaying weighted fit of ln(frequency) vs L with R² ≥ {EXP_MIN_R2} "
         f"over ≥ {EXP_MIN_POINTS} lengths that have ≥ 3 chains", "; ".join(flags),
+        "chain lengths decay exponentially",
+        "R² " + _each([num(s["chain_length_decay"].get("r2"), ".2f") if
+                       s["chain_length_decay"].get("decays") else "no decay" for s in runs])
+        + "; lengths " + _each([f"{s['chain_length_decay'].get('points') or 0}" for s in runs]),
     )
 
 
@@ -146,6 +173,10 @@ def _claim_growth(runs: Sequence[dict[str, Any]]) -> Claim:
         f"'grows': Spearman ρ ≥ {GROWTH_MIN_RHO} and slope > {GROWTH_SIGMAS:g} σ over ≥ "
         f"{GROWTH_MIN_POINTS} lengths with ≥ 5 chains; required for the slower regimes, "
         "required *not* to hold for the fastest", "; ".join(flags),
+        "max P grows with L at 2 and 10, not at 19 rad/s",
+        "grows " + _each(["?" if r[0] is None else ("yes" if r[0] else "no") for r in results])
+        + "; ρ " + _each([num(s["max_pressure_vs_length"].get("spearman"), ".2f") for s in runs])
+        + "; slope/σ " + _each([_sigmas(s["max_pressure_vs_length"]) for s in runs]),
     )
 
 
@@ -163,6 +194,8 @@ def _claim_bottom_wall(runs: Sequence[dict[str, Any]], slow: Sequence[dict[str, 
         f"within {BOTTOM_MAX_ANGLE:g}° of the bottom and within D/8 = "
         f"{num(WALL_MAX_FRACTION * (fast.get('drum_diameter') or 0), '.2g')} cm of the wall "
         "(the fastest regime is listed, not judged)", "; ".join(flags),
+        "stress maximum at the bottom, near the wall",
+        _each([_peak(s["stress_maximum"]) for s in slow]),
     )
 
 
@@ -181,7 +214,8 @@ def _claim_fewer_high(runs: Sequence[dict[str, Any]]) -> Claim:
         "; ".join(f"{regime(s)}: {num(100 * f if f is not None else None, '.2f')} % of "
                   "grain-frames above 3000 dyn" for s, f in zip(runs, frac, strict=True)),
         "the fraction of grain-frames with P_i > 3000 dyn is smallest in the fastest regime",
-        "; ".join(flags),
+        "; ".join(flags), "fewer grains above 3000 dyn at 19 rad/s",
+        _each([num(None if f is None else 100 * f, ".1f") for f in frac]) + " %",
     )
 
 
@@ -202,6 +236,8 @@ def _claim_ratio(runs: Sequence[dict[str, Any]]) -> Claim:
                   for s, r in zip(runs, ratios, strict=True)),
         f"in every regime the 99th percentile of P_i/P_i^(av) over chain grain-frames lies in "
         f"[{lo:g}, {hi:g}] (within a factor 3 of 100)", "; ".join(flags),
+        "chain grains up to ~100 × P_i^(av)", "p99 " + _each([num(r.get("p99"), ".0f")
+                                                             for r in ratios]),
     )
 
 

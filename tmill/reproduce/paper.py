@@ -28,6 +28,14 @@ from tmill.paths import shipped_scenes_dir
 from tmill.progress import RunBar, new_bar
 from tmill.reproduce.claims import Claim, evaluate_claims
 from tmill.reproduce.report import write_report
+from tmill.reproduce.variants import (
+    VARIANTS,
+    VariantResult,
+    analyse_variants,
+    extra_runs,
+    variants_section,
+    write_variants,
+)
 
 __all__ = ["PAPER_SCENES", "QUICK_OVERRIDES", "Claim", "default_jobs", "evaluate_claims",
            "render_snapshots", "run_paper", "write_report"]
@@ -130,12 +138,19 @@ def _reusable(run_path: Path) -> bool:
 
 @dataclass(frozen=True)
 class _Job:
-    """A scene to run: its index in the paper's order, its file, its run file, the scene."""
+    """A scene to run: its index among the runs, its file, its run file, the scene and the
+    overrides it was loaded with."""
 
     k: int
     scene_path: Path
     run_path: Path
     scene: Any
+    overrides: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def label(self) -> str:
+        """The run's name in timings and messages: its run file's stem."""
+        return self.run_path.stem
 
 
 def runner_execute(scene: Any, run_path: Path, **kwargs: Any) -> None:
@@ -234,43 +249,56 @@ class _Pipeline:
     timings: dict[str, float] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
 
-    def run_scenes(self, scenes: Sequence[Path]) -> list[Path]:
+    def run_scenes(self, scenes: Sequence[Path],
+                   extra: Sequence[tuple[str, dict[str, Any]]] = ()) -> list[Path]:
         """Run (or reuse) every scene into ``out``/runs, ``jobs`` at a time; returns the run
-        files, scene order."""
-        from tmill.scene import load_scene
-
-        run_paths: list[Path] = []
+        files, scene order. ``extra``: more runs of every scene, each (run-file suffix, scene
+        overrides on top of ours) into ``<scene><suffix>.h5``, in the same pool and first
+        (they are the longer runs, and a pool that starts them first ends sooner)."""
+        runs = [(suffix, {**self.overrides, **more}) for suffix, more in extra]
+        runs.append(("", dict(self.overrides)))
         todo: list[_Job] = []
-        for k, scene_path in enumerate(scenes):
-            run_path = self.out / "runs" / f"{scene_path.stem}.h5"
-            run_paths.append(run_path)
-            if self.reuse and _reusable(run_path):
-                self.say(f"reusing {run_path}")
-                self.notes.append(f"{run_path.name}: reused an existing run file (--reuse)")
-                continue
-            if run_path.exists() and not self.overwrite:
-                raise OutputError(f"{run_path}: already exists; pass --overwrite to run again or "
-                                  "--reuse to analyse it")
-            scene = load_scene(scene_path, overrides=self.overrides)
-            self.say(f"running {scene.name} ({k + 1}/{len(scenes)}): {scene.n} grains, Ω = "
-                     f"{scene.drum_omega:g} rad/s, {scene.schedule.total_steps} steps")
-            todo.append(_Job(k, scene_path, run_path, scene))
+        for suffix, overrides in runs:
+            for scene_path in scenes:
+                job = self._job(len(todo), scene_path, suffix, overrides)
+                if job is not None:
+                    todo.append(job)
+        run_paths = [self.out / "runs" / f"{s.stem}.h5" for s in scenes]
         if not todo:
             return run_paths
         t0 = time.perf_counter()
         if self.jobs > 1 and len(todo) > 1:
-            for job in todo:  # the report lists the runs in the paper's order, not as they end
-                self.timings[f"run {job.scene.name}"] = float("nan")
+            for job in sorted(todo, key=lambda j: j.label):  # scene order, not as they end
+                self.timings[f"run {job.label}"] = float("nan")
             self._run_parallel(todo, min(self.jobs, len(todo)))
         else:
             for job in todo:
                 t1 = time.perf_counter()
                 runner_execute(job.scene, job.run_path, progress=self.progress,
                                threads=self.threads)
-                self.timings[f"run {job.scene.name}"] = time.perf_counter() - t1
+                self.timings[f"run {job.label}"] = time.perf_counter() - t1
         if len(todo) > 1:
             self.timings["runs (wall)"] = time.perf_counter() - t0
         return run_paths
+
+    def _job(self, k: int, scene_path: Path, suffix: str,
+             overrides: dict[str, Any]) -> _Job | None:
+        """The run of ``scene_path`` into ``<stem><suffix>.h5``, or None if ``reuse`` finds it
+        done; refuses an existing file otherwise."""
+        from tmill.scene import load_scene
+
+        run_path = self.out / "runs" / f"{scene_path.stem}{suffix}.h5"
+        if self.reuse and _reusable(run_path):
+            self.say(f"reusing {run_path}")
+            self.notes.append(f"{run_path.name}: reused an existing run file (--reuse)")
+            return None
+        if run_path.exists() and not self.overwrite:
+            raise OutputError(f"{run_path}: already exists; pass --overwrite to run again or "
+                              "--reuse to analyse it")
+        scene = load_scene(scene_path, overrides=overrides)
+        self.say(f"running {run_path.stem}: {scene.n} grains, Ω = {scene.drum_omega:g} rad/s, "
+                 f"{scene.schedule.total_steps} steps")
+        return _Job(k, scene_path, run_path, scene, overrides)
 
     def _run_parallel(self, todo: Sequence[_Job], jobs: int) -> None:
         """The runs in ``jobs`` spawned processes (a process that ran Taichi must not fork),
@@ -285,7 +313,7 @@ class _Pipeline:
         # A bar over the runs on the first line: tqdm keeps the others' lines in place only
         # while the first one stays.
         overall = new_bar(len(todo), "paper runs", unit="run", position=0, show=self.progress)
-        bars = {j.k: RunBar(j.scene.schedule.total_steps, j.scene.dt, f"  {j.scene.name}",
+        bars = {j.k: RunBar(j.scene.schedule.total_steps, j.scene.dt, f"  {j.label}",
                             position=i + 1, show=self.progress, waiting=True, leave=False)
                 for i, j in enumerate(todo)}
         feeder = threading.Thread(target=_feed_bars, args=(queue, bars, overall), daemon=True)
@@ -294,7 +322,7 @@ class _Pipeline:
                                    initargs=(queue, stop))
         try:
             futures = [pool.submit(_run_child, j.k, str(j.scene_path), str(j.run_path),
-                                   self.overrides, threads, bars[j.k].shown) for j in todo]
+                                   j.overrides, threads, bars[j.k].shown) for j in todo]
             for f in as_completed(futures):
                 self._take(f.result(), todo, pool)
         except BaseException:
@@ -314,12 +342,12 @@ class _Pipeline:
         """A child's outcome: its time, or its error raised here (the pending runs cancelled)."""
         job = next(j for j in todo if j.k == outcome["k"])
         if "seconds" in outcome:
-            self.timings[f"run {job.scene.name}"] = outcome["seconds"]
-            self.say(f"{job.scene.name}: done in {outcome['seconds']:.1f} s")
+            self.timings[f"run {job.label}"] = outcome["seconds"]
+            self.say(f"{job.label}: done in {outcome['seconds']:.1f} s")
             return
         if "interrupted" in outcome:
             raise KeyboardInterrupt(outcome["interrupted"])
-        self.say(f"{job.scene.name} failed; stopping the other runs")
+        self.say(f"{job.label} failed; stopping the other runs")
         err = TmillError(outcome["error"])
         err.exit_code = outcome["exit_code"]
         raise err
@@ -356,6 +384,16 @@ class _Pipeline:
         self.timings["figures"] = time.perf_counter() - t0
         return figures
 
+    def variants(self, run_paths: Sequence[Path],
+                 summaries: Sequence[dict[str, Any]]) -> list[VariantResult]:
+        """Every variant of :data:`~tmill.reproduce.variants.VARIANTS` analysed and judged (the
+        defaults take ``summaries``; the other mass models' runs are done by now)."""
+        t0 = time.perf_counter()
+        results = analyse_variants(VARIANTS, run_paths, self.out, known=summaries, say=self.say,
+                                   jobs=self.jobs)
+        self.timings["variants analysis"] = time.perf_counter() - t0
+        return results
+
     def snapshots(self, run_paths: Sequence[Path]) -> list[Path]:
         """Renderer snapshots; a renderer that cannot run becomes a note, not a failure."""
         t0 = time.perf_counter()
@@ -383,6 +421,7 @@ def run_paper(
     overrides: dict[str, Any] | None = None,
     say: Callable[[str], None] = _say,
     jobs: int | None = None,
+    variants: bool = False,
 ) -> Path:
     """Run, analyse, draw, render and report; returns the path of ``report.md``.
 
@@ -391,7 +430,9 @@ def run_paper(
     ``out``/snapshots. Existing outputs are refused unless ``overwrite``. ``jobs``: simulations
     at a time, each in a spawned process (default :func:`default_jobs`; 1: in this process);
     the run files do not depend on it. ``progress``: a bar per run (None: as
-    :func:`tmill.progress.enabled` decides).
+    :func:`tmill.progress.enabled` decides). ``variants``: also run the sphere-mass drums and
+    judge the claims under each of tmill's modelling choices (``out``/variants.md, and a
+    section of the report; :mod:`tmill.reproduce.variants`).
     """
     if jobs is not None and jobs < 1:
         raise TmillError("--jobs: must be at least 1")
@@ -401,15 +442,20 @@ def run_paper(
                               overwrite)
     job = _Pipeline(out, {**(QUICK_OVERRIDES if quick else {}), **(overrides or {})}, reuse,
                     overwrite, threads, progress, say, jobs or default_jobs())
-    run_paths = job.run_scenes(scenes)
+    run_paths = job.run_scenes(scenes, extra_runs(VARIANTS) if variants else ())
     stats_list, summaries, frames = job.analyse(run_paths)
     # Quick mode writes PNG only: PDFs double the drawing time of a smoke test.
     figures = job.figures(stats_list, frames, ("png",) if quick else ("png", "pdf"))
     snapshots = job.snapshots(run_paths) if render else []
     if not render:
         job.notes.append("snapshots not rendered (--no-render)")
+    results = job.variants(run_paths, summaries) if variants else []
     claims = evaluate_claims(summaries)
     job.timings["total"] = time.perf_counter() - t_start
-    write_report(report, summaries, claims, job.timings, figures, snapshots, quick, job.notes)
+    write_report(report, summaries, claims, job.timings, figures, snapshots, quick, job.notes,
+                 variants_section(results))
+    if variants:
+        command = "tmill paper --variants" + " --quick" * quick + " --reuse" * reuse
+        write_variants(out / "variants.md", results, job.timings, command)
     say(f"wrote {report} in {job.timings['total']:.0f} s")
     return report

@@ -119,9 +119,14 @@ def write_report(
     snapshots: Sequence[Path],
     quick: bool,
     notes: Sequence[str] = (),
+    variants: Sequence[str] = (),
 ) -> Path:
-    """Write ``report.md`` (paths relative to its directory); ``timings`` in s per stage."""
+    """Write ``report.md`` (paths relative to its directory); ``timings`` in s per stage;
+    ``variants``: the lines of the variants table (``tmill paper --variants``), if any."""
     lines = _header(timings, quick) + _claims(claims)
+    if variants:
+        lines += ["", "## The claims under tmill's modelling choices (variants.md)", ""]
+        lines += list(variants)
     lines += ["", "## Measurements", ""] + _table(summaries)
     lines += ["", "Chain rule: P_i > "
               f"{summaries[0]['chain_rule']['threshold']:g} dyn, criterion "
