@@ -50,15 +50,13 @@ ENERGY_REL = 0.25
 
 
 def stiffest_omega_dt(sim: Simulation) -> float:
-    """ω₀Δt of the stiffest contact: the scene's dt over its stability bound, in units of the
-    bound's ω₀Δt (every pair of materials, tangential springs and Hertz included)."""
-    from tmill.scene.timescales import STABILITY_LIMIT
-
-    sc = sim.scene
-    bound, _rec = sc.dt_bound()
-    if not math.isfinite(bound):
+    """ω₀Δt of the stiffest contact's spring, ≈ πΔt/t_c from the shortest contact time (every
+    pair of materials and Hertz included; the dashpot's shortening of t_c is negligible for
+    this allowance). Not the dt bound: friction or a dashpot may set that."""
+    tc = sim.scene.contact_time()
+    if not math.isfinite(tc) or tc <= 0.0:
         return 0.0
-    return STABILITY_LIMIT[sc.integrator.scheme] * sc.dt / bound
+    return math.pi * sim.scene.dt / tc
 
 
 def _suggested_dt(sim: Simulation) -> float:
