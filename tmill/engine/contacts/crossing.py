@@ -7,6 +7,39 @@ at a step boundary instead of where it happens, an O(γ_N Δt) error in e_n that
 phase of the crossing within the step (docs/accuracy.md). :func:`make_crossing_correction` gives
 the missing impulse as a one-step correction of the normal force, exact to O(Δt²) in the
 impulse (docs/model.md). Any law whose normal force is F_N = Yξ − m_eff γ_N v_n can use it.
+
+``crossing(u, sign, vn, gt, meff, pk) -> (dF_N, dF_T)``: a contact that started
+(``sign`` = +1) or ended (−1) a fraction ``u`` ∈ [0, 1] of a step ago, where its overlap
+crossed zero, gets δF_N = sign·[F₀(u − ½) + Ḟ₀ Δt (u(u − 1)/2 − 1/12)] at the first step
+after the crossing, with F₀ the law at zero overlap and Ḟ₀ = −Y v_n its rate there on the
+contact side. Sampling a force that starts at t − uΔt with trapezoidal weights (Gear's agree to this
+order; Verlet's are trapezoidal) misses exactly that impulse (Euler–Maclaurin at the start
+of the sum). The sign of the Ḟ₀ term is that expansion's; flipping it makes e_n worse by
+an order of magnitude (docs/model.md).
+
+``force_zero(u, sign, vn, meff, stiffness) -> dF_N``: with ``clamp_normal`` the normal
+force also has a kink where Yξ − m_eff γ_N v_n crosses zero inside a contact (overlapping
+at the previous evaluation; it may have ended since, the force being extrapolated past
+ξ = 0); only the Ḟ₀ term remains. The previous force is taken at the current v_n, exact to
+first order since the contact force, hence its acceleration, is ~0 there.
+
+The tangential force jumps with the normal one (laws without memory): at onset to its
+viscous value −m_eff γ_T g_t, or on the Coulomb branch to ∓μ|F₀| with F_N's kink; at an
+unclamped release back from the law's value at ξ = 0. ``crossing`` corrects it with the
+same weights, F_T0 (the law at ξ = 0 with the current g_t) in place of F₀ and ±μ Ḟ₀ as its
+rate on the Coulomb branch (the viscous branch's rate is smooth). With ``clamp_normal`` a
+sticking contact's F_T falls from its viscous value to zero within a tiny time before F_N
+reaches zero (the cap μF_N meets it): ``friction_zero`` corrects that as a jump at the
+middle of the ramp, fading out for ramps as long as a step, which sampling resolves. This
+makes ε_t second order in Δt in the sticking and sliding limits (docs/model.md); between
+them the switch of branches inside a contact keeps a first-order part.
+
+The energy ledger books the correction's whole work on the relative motion,
+−(δF_N v_n + δF_T g_t), as dissipation. Both corrections are
+expansions in Δt: they are applied only to contacts resolved with ω₀Δt ≤ :data:`RESOLVED`
+(ω₀² = Y/m_eff); coarser contacts (Verlet allows ω₀Δt up to 1.5) keep plain sampling, where
+the expansion would over-correct. ``pk``: the pair of materials (``coeffs(pk)`` gives its
+Y, γ_N, γ_T and μ). Units: dyn, erg/s.
 """
 
 from __future__ import annotations
@@ -24,47 +57,13 @@ TINY_FORCE = 1e-300
 
 def make_crossing_correction(spec: Spec, law, coeffs):
     """Return ``onset(xi, xi_prev, touching, crossed, vn, gt, meff, pk) -> (dF_N, dP_n, dF_T,
-    dP_t)``, the one-step
-    correction of the normal force of a contact (dyn) and of its dashpot power (erg/s) where the
-    force is not smooth in time; ``xi`` and ``xi_prev`` are the overlaps now and at the previous
-    force evaluation (cm), ``touching`` = ``xi > 0`` and ``crossed`` = the overlap changed sign
-    in between (the caller knows both from its own distance tests, which must decide exactly
-    as it decided whether to apply the law). It combines the two corrections below.
-
-    ``crossing(u, sign, vn, gt, meff, pk) -> (dF_N, dF_T)``: a contact that started
-    (``sign`` = +1) or ended (−1) a fraction ``u`` ∈ [0, 1] of a step ago, where its overlap
-    crossed zero, gets δF_N = sign·[F₀(u − ½) + Ḟ₀ Δt (u(u − 1)/2 − 1/12)] at the first step
-    after the crossing, with F₀ the law at zero overlap and Ḟ₀ = −Y v_n its rate there on the
-    contact side.
-    Sampling a force that starts at t − uΔt with trapezoidal weights (Gear's agree to this
-    order; Verlet's are trapezoidal) misses exactly that impulse (Euler–Maclaurin at the start
-    of the sum). The sign of the Ḟ₀ term is that expansion's; flipping it makes e_n worse by
-    an order of magnitude (docs/model.md).
-
-    ``force_zero(u, sign, vn, meff, stiffness) -> dF_N``: with ``clamp_normal`` the normal
-    force also has a kink where Yξ − m_eff γ_N v_n crosses zero inside a contact (overlapping
-    at the previous evaluation; it may have ended since, the force being extrapolated past
-    ξ = 0); only the Ḟ₀ term remains. The previous force is taken at the current v_n, exact to
-    first order since the contact force, hence its acceleration, is ~0 there.
-
-    The tangential force jumps with the normal one (laws without memory): at onset to its
-    viscous value −m_eff γ_T g_t, or on the Coulomb branch to ∓μ|F₀| with F_N's kink; at an
-    unclamped release back from the law's value at ξ = 0. ``crossing`` corrects it with the
-    same weights, F_T0 (the law at ξ = 0 with the current g_t) in place of F₀ and ±μ Ḟ₀ as its
-    rate on the Coulomb branch (the viscous branch's rate is smooth). With ``clamp_normal`` a
-    sticking contact's F_T falls from its viscous value to zero within a tiny time before F_N
-    reaches zero (the cap μF_N meets it): ``friction_zero`` corrects that as a jump at the
-    middle of the ramp, fading out for ramps as long as a step, which sampling resolves. This
-    makes ε_t second order in Δt in the sticking and sliding limits (docs/model.md); between
-    them the switch of branches inside a contact keeps a first-order part.
-
-    The energy ledger books the correction's whole work on the relative motion,
-    −(δF_N v_n + δF_T g_t), as dissipation. Both corrections are
-    expansions in Δt: they are applied only to contacts resolved with ω₀Δt ≤ :data:`RESOLVED`
-    (ω₀² = Y/m_eff); coarser contacts (Verlet allows ω₀Δt up to 1.5) keep plain sampling, where
-    the expansion would over-correct. ``pk``: the pair of materials (``coeffs(pk)`` gives its
-    Y, γ_N, γ_T and μ). Units: dyn, erg/s.
-    """
+    dP_t)``: the one-step corrections of a contact's normal and tangential force (dyn) where
+    they are not smooth in time and the dissipation rates they book (erg/s), as the module's
+    docstring describes. ``xi`` and ``xi_prev`` are the overlaps now and at the previous force
+    evaluation (cm), ``touching`` = ``xi > 0`` and ``crossed`` = the overlap changed sign in
+    between (the caller knows both from its own distance tests, which must decide exactly as
+    it decided whether to apply the law); ``vn``, ``gt`` cm/s, ``meff`` g, ``pk`` the pair of
+    materials."""
     dt = spec.dt
     clamp = spec.clamp_normal
     # Laws with a tangential spring pass their normal-only law and compile none of the
