@@ -133,8 +133,8 @@ class _HistoryDiscs(_Discs):
         return out
 
     def step(self, st: np.ndarray, hh: np.ndarray) -> np.ndarray:
-        """One projected RK4 step, refined where the law switches inside it (and, for Hertz,
-        from touch): see :meth:`advance`."""
+        """One projected RK4 step, refined where the law switches inside it and from touch:
+        see :meth:`advance`."""
         return self.advance(st, hh, DEPTH)
 
     def advance(self, st: np.ndarray, hh: np.ndarray, depth: int) -> np.ndarray:
@@ -145,10 +145,10 @@ class _HistoryDiscs(_Discs):
         is SUB² times smaller."""
         new = self.project(self.rk4(st, hh))
         kink = (self.regime(new) != self.regime(st)) & (hh > 0.0)
-        if self.law.hertz:
-            # From touch √(ξ R_eff) rises as √t, and the dashpots with it: over that first
-            # step RK4 would lose its order.
-            kink |= (self.normal(st)[1] <= 0.0) & (self.normal(new)[1] > 0.0) & (hh > 0.0)
+        # The step from touch too: Hertz's √(ξ R_eff) rises as √t, and a contact that slides
+        # from touch (m_eff γ_T g_t above the cap μ m_eff γ_N g_n) can stick again within it,
+        # unseen by the regimes at its ends (ε_t 8e-4 off at g_t/g_n = 1.3, 600 steps).
+        kink |= (self.normal(st)[1] <= 0.0) & (self.normal(new)[1] > 0.0) & (hh > 0.0)
         if depth > 0 and kink.any():
             fine = st.copy()
             sub = np.where(kink, hh / SUB, 0.0)
