@@ -78,9 +78,8 @@ _SPHERE = ("\"filled with N = 800 spherical grains\", \"a sphere model\": m = (4
            "I = (2/5)mR², in the same 2D drum")
 
 #: The variants of ``tmill paper --variants``, tmill's defaults first; then each choice alone;
-#: then the most inclusive reading of the rule (maximal bonds and |u × u|: the longest chains,
-#: which bring the exponential decay to its threshold). No combination of these choices turns
-#: the two claims that fail with the defaults (docs/variants.md).
+#: then the most inclusive reading of the rule, maximal bonds with |u × u|: the longest chains,
+#: and the only combination found to turn a verdict the single choices leave (docs/variants.md).
 VARIANTS: tuple[Variant, ...] = (
     Variant("defaults", "tmill defaults", "P_i with the walls, mutual links, collinear (3), "
             "disc masses (docs/model.md, docs/analysis.md: the choices marked (tmill))"),
