@@ -107,10 +107,6 @@ def test_the_papers_law_creeps_where_the_spring_holds():
                               rel=1e-9)
 
 
-@pytest.mark.xfail(strict=True, reason="tmill/engine/boundaries/contact.py forgets a wall's "
-                   "spring at every step when integrator.crossing_correction is false (the "
-                   "forget sits in the else branch of the crossing block): the disc creeps "
-                   "at m g/(2(k_t Δt + m γ_T)) = 0.16 cm/s instead of standing")
 def test_a_wall_keeps_its_spring_without_the_crossing_correction():
     r = squeeze({"model": "hooke_history", "gamma_t": GAMMA_T}, OVERLAPS[:1], dt=SQUEEZE_DT,
                 integrator={"crossing_correction": False})

@@ -76,13 +76,13 @@ def make_wall_contact(spec: Spec, st: State, access: GrainAccess,
             if ti.static(rec):
                 st.pressure[i] += fn
                 access.record_contact(i, code, fn, ft)
+        else:
+            if ti.static(not rec):
+                forget(i, hb)  # released: the spring goes
         if ti.static(crossings and not rec):
             dfn, dpn, dft, dpt = onset(xi, xi_prev, touching, touching != (xi_prev > 0.0), vn,
                                        gt, meff, pk)
             fn, pn, ft, pt = fn + dfn, pn + dpn, ft + dft, pt + dpt
-        else:
-            if ti.static(not rec):
-                forget(i, hb)
         f = fn * nrm + ft * t
         return ti.Vector([f[0], f[1], -ri * ft]), ft, pn, pt
 
