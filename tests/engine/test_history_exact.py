@@ -118,7 +118,9 @@ def test_a_wall_keeps_its_spring_without_the_crossing_correction():
 #: The oblique impacts: discs of R = 0.08 cm at g_n = 1 cm/s, k_t = 2/7 Y, γ_T = γ_N/2 = 400 /s,
 #: μ = 0.5, the normal force clamped (F_N ≥ 0: Walton's sliding limit assumes it).
 OBLIQUE = {"model": "hooke_history", "gamma_t": 400.0}
-RATIOS = (0.01, 0.5, 2.0, 50.0)  # g_t/g_n: sticking, sticking then sliding, sliding
+#: g_t/g_n: sticking; sticking, then sliding at the end; sliding from touch and sticking again
+#: within a step (above μγ_N/γ_T = 1); sliding most of the contact; sliding throughout.
+RATIOS = (0.01, 0.5, 1.3, 2.0, 50.0)
 PHASES = (0.125, 0.375, 0.625, 0.875)  # where in a step the contact starts
 OBLIQUE_DT = 2.5e-6  # s: 98 steps per contact on the wall, 69 for the pair
 RADIUS = 0.08
@@ -180,10 +182,12 @@ def test_oblique_impacts_follow_the_reference():
 
 def test_oblique_impacts_have_no_bias_from_the_spring_integration():
     """The release error changes sign with the touch phase; averaged over four phases it
-    cancels. A spring integrated as a right Riemann sum of g_t Δt (Gear's end-of-step
-    velocity) leads by ½ g_t Δt, an artificial dashpot k_t Δt/(2 m_eff) that biases every
-    sticking ε_t by ~+½ ω_t Δt; the mean must stay below a tenth of that (measured ≤ 4.5e-4
-    against 1.5e-3)."""
+    cancels. Two ways of integrating the spring bias it instead, by ~½ ω_t Δt: as a right
+    Riemann sum of g_t Δt (Gear's end-of-step velocity), it leads by ½ g_t Δt, an artificial
+    dashpot k_t Δt/(2 m_eff) in every sticking contact; and a contact that slides from touch
+    (g_t/g_n = 1.3) sticks again at once, which a spring rescaled onto the cap only at the
+    step's end does a step late (−4.6e-3 at this dt). The mean must stay below a tenth of
+    ½ ω_t Δt (measured ≤ 4.7e-4 against 1.5e-3)."""
     et, ref, _en, _ref_n = _oblique()
     bias = np.abs((et - ref[:, None]).mean(axis=1))
     assert np.all(bias < 0.1 * _half_omega_t_dt()), bias

@@ -16,7 +16,9 @@ tangential dashpot k_t Δt/(2 m_eff) (28 % of γ_T = 400 /s at Δt = 5 µs for a
 disc on a wall). Under Gear the force takes the trapezoid, ξ_t = stored + ½ g_t Δt, and the
 stored value is the spring half a step ahead, ξ_t + ½ g_t Δt, which is what the next
 trapezoid needs. With the crossing correction on, a new contact's spring starts from the time
-since touch, ξ/|v_n| (the overlap grew at |v_n|), instead of a whole step.
+since touch, ξ/|v_n| (the overlap grew at |v_n|), instead of a whole step, and from the value
+LAMMPS's rescaling gives it at touch, where F_N is the normal dashpot's alone: zero, or on the
+cap where m_eff γ_T |g_t| > μ m_eff γ_N |v_n| (the contact slides from touch).
 """
 
 # No "from __future__ import annotations": Taichi reads ti.func annotations as objects.
@@ -43,16 +45,28 @@ def make_history_law(spec: Spec, coeffs: Callable, hertz: bool) -> ContactLaw:
     onsets = spec.crossing_correction
 
     @ti.func
-    def spring_now(xi, vn, gt, shear):
+    def spring_now(xi, vn, gt, meff, shear, pk):
         """ξ_t at this evaluation (cm) from the stored ``shear``: + ½ g_t Δt (Gear) or g_t Δt
-        (Verlet); a new contact (no spring yet) only over the time since touch."""
+        (Verlet); a new contact (no spring yet) only over the time since touch, from the
+        spring it took at touch."""
         s = shear + gt * (dt - lead)
         if shear == 0.0:
             since = dt
+            s0 = 0.0
             if ti.static(onsets):
                 if vn < 0.0:
                     since = ti.min(xi / -vn, dt)
-            s = gt * since
+                    if ti.static(spring):
+                        _kn, kt, gamma_n, gamma_t, mu = coeffs(pk)
+                        # At touch F_N is its dashpot's alone (Hertz scales both alike): a
+                        # tangential dashpot above μ of it starts on the cap, the spring
+                        # rescaled to hold it there, and in general sticks from there at
+                        # once (the cap grows faster); left to the step's end, the rescaled
+                        # spring was a step late and ε_t off at first order (docs/model.md).
+                        excess = meff * (gamma_t * ti.abs(gt) + mu * gamma_n * vn)
+                        if excess > 0.0 and kt > 0.0:
+                            s0 = -ti.math.sign(gt) * excess / kt
+            s = s0 + gt * since
         return s
 
     @ti.func
@@ -74,7 +88,7 @@ def make_history_law(spec: Spec, coeffs: Callable, hertz: bool) -> ContactLaw:
         ft = 0.0
         s = shear
         if ti.static(tangential):
-            s = spring_now(xi, vn, gt, shear)
+            s = spring_now(xi, vn, gt, meff, shear, pk)
             damp = meff * gamma_t * gt
             ft = -scale * (kt * s + damp)
             cap = mu * ti.abs(fn)
