@@ -129,12 +129,17 @@ def main() -> int:
     from tmill.scene import parse_override
 
     try:
-        seeds = [int(s) for s in args.seeds.split(",") if s.strip()]
+        try:
+            seeds = [int(s) for s in args.seeds.split(",") if s.strip()]
+        except ValueError:
+            raise TmillError(f"--seeds {args.seeds!r}: give integers, e.g. 1997,1,2") from None
+        if not seeds:
+            raise TmillError("--seeds: give at least one seed, e.g. 1997")
         extra = dict(parse_override(o) for o in args.overrides)
         args.scene_overrides = {**({} if args.paper_law else ACCEPTANCE), **extra}
         if args.measure_time is not None and not args.measure_time > 0:
             raise TmillError("--measure-time must be > 0 (seconds)")
-    except (TmillError, ValueError) as exc:
+    except TmillError as exc:
         print(f"lammps_paper: {exc}", file=sys.stderr)
         return 2
     when = datetime.datetime.now().astimezone().strftime("%Y-%m-%d %H:%M %Z")
