@@ -363,6 +363,8 @@ def history_section(r: Context) -> list[str]:
         "up to ½ω_t dt (ω_t² = 3k_t/m_eff for discs); its sign follows the touch phase, so "
         "the bias, the average over the phases, is much smaller. Hertz's scale √(ξ R_eff) "
         "takes its tangential force to zero at release, and its ε_t errors are smaller. "
-        "Before the trapezoidal spring (docs/model.md), Gear's right-Riemann spring biased "
-        "every sticking contact by about +½ω_t dt, as much as the worst error is now.\n")
+        "Two first-order errors of one sign that the law had are gone (docs/model.md): "
+        "Gear's spring as a right Riemann sum biased every sticking contact by about "
+        "+½ω_t dt, several times the worst error now; and a contact that slides from touch "
+        "(g_t/g_n just above μγ_N/γ_T = 1 here) stuck again a step late.\n")
     return L
