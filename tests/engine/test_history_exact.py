@@ -187,7 +187,7 @@ def test_oblique_impacts_have_no_bias_from_the_spring_integration():
     dashpot k_t Δt/(2 m_eff) in every sticking contact; and a contact that slides from touch
     (g_t/g_n = 1.3) sticks again at once, which a spring rescaled onto the cap only at the
     step's end does a step late (−4.6e-3 at this dt). The mean must stay below a tenth of
-    ½ ω_t Δt (measured ≤ 4.7e-4 against 1.5e-3)."""
+    ½ ω_t Δt (measured ≤ 4.8e-4 against 1.5e-3)."""
     et, ref, _en, _ref_n = _oblique()
     bias = np.abs((et - ref[:, None]).mean(axis=1))
     assert np.all(bias < 0.1 * _half_omega_t_dt()), bias
