@@ -73,10 +73,10 @@ def linear_stiffness(contact: ContactSection, r_min: float) -> float:
 
 def contact_time(contact: ContactSection, meff: float, r_min: float) -> float:
     """Duration of a head-on contact (s) for effective mass ``meff`` (g): π/√(ω₀² − (γ_N/2)²)
-    (Hertz: of the linear spring :func:`linear_stiffness` at the sizing overlap, smallest
-    radius ``r_min`` cm)."""
+    (Hertz: of the linear spring :func:`linear_stiffness` and the dashpot √(ξR_eff)·γ_N at the
+    sizing overlap, smallest radius ``r_min`` cm; Hertz's γ_N is per cm)."""
     w0sq = linear_stiffness(contact, r_min) / meff
-    beta = 0.5 * contact.gamma_n
+    beta = 0.5 * contact.gamma_n * hertz_scale(contact, r_min)
     if w0sq <= beta * beta:
         return float("inf")  # overdamped: the dashpot, not the spring, sets the time scale
     return math.pi / math.sqrt(w0sq - beta * beta)
