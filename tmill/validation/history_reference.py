@@ -25,7 +25,13 @@ from typing import Any
 
 import numpy as np
 
-from tmill.validation.reference import ReferenceResult, _Discs, _integrate, _touch_state
+from tmill.validation.reference import (
+    ReferenceResult,
+    _Discs,
+    _integrate,
+    _touch_state,
+    impact_arrays,
+)
 
 #: Sub-steps of a step inside which the law switches (or the contact ends), and how many
 #: times such a sub-step is refined again.
@@ -200,15 +206,8 @@ def reference_history_impacts(wall: Any, r_a: Any, r_b: Any, g_n: Any, g_t: Any,
     result as :func:`tmill.validation.reference.reference_impacts` (``wall`` (K,) bool, radii
     cm, speeds at touch cm/s). The step is t_c/``steps_per_contact`` of each impact's head-on
     contact time (Hooke: π/√(ω₀² − β²); Hertz: the elastic one at g_n)."""
-    wall = np.asarray(wall, dtype=bool)
-    k = wall.shape[0]
-    r_a = np.asarray(r_a, dtype=np.float64) * np.ones(k)
-    r_b = np.where(wall, 1.0, np.asarray(r_b, dtype=np.float64) * np.ones(k))
-    g_n = np.asarray(g_n, dtype=np.float64) * np.ones(k)
-    g_t = np.asarray(g_t, dtype=np.float64) * np.ones(k)
-    m_a = density * np.pi * r_a**2
-    m_b = density * np.pi * r_b**2
-    meff = np.where(wall, m_a, m_a * m_b / (m_a + m_b))
+    wall, k, r_a, r_b, g_n, g_t, m_a, m_b, meff = impact_arrays(wall, r_a, r_b, g_n, g_t,
+                                                                density)
     reff = np.where(wall, r_a, r_a * r_b / (r_a + r_b))
     if law.hertz:
         tc = hertz_time_scale(law.stiffness, meff, reff, g_n)

@@ -204,6 +204,21 @@ def _touch_state(wall: np.ndarray, r_a: np.ndarray, rsum: np.ndarray, g_n: np.nd
     return np.concatenate([d, w, np.zeros((k, 2))], axis=1)
 
 
+def impact_arrays(wall: Any, r_a: Any, r_b: Any, g_n: Any, g_t: Any, density: float) -> tuple:
+    """K impacts' inputs as (K,) arrays: (wall, K, r_a, r_b, g_n, g_t, m_a, m_b, m_eff); r_b is
+    1 cm for wall impacts (unused there), masses of discs m = ρπR² (g)."""
+    wall = np.asarray(wall, dtype=bool)
+    k = wall.shape[0]
+    r_a = np.asarray(r_a, dtype=np.float64) * np.ones(k)
+    r_b = np.where(wall, 1.0, np.asarray(r_b, dtype=np.float64) * np.ones(k))
+    g_n = np.asarray(g_n, dtype=np.float64) * np.ones(k)
+    g_t = np.asarray(g_t, dtype=np.float64) * np.ones(k)
+    m_a = density * np.pi * r_a**2
+    m_b = density * np.pi * r_b**2
+    meff = np.where(wall, m_a, m_a * m_b / (m_a + m_b))
+    return wall, k, r_a, r_b, g_n, g_t, m_a, m_b, meff
+
+
 def reference_impacts(
     wall: np.ndarray,
     r_a: Any,
@@ -228,15 +243,8 @@ def reference_impacts(
     t_c/steps_per_contact of each impact's head-on contact time. Returns per-impact outcomes
     (see :class:`ReferenceResult`).
     """
-    wall = np.asarray(wall, dtype=bool)
-    k = wall.shape[0]
-    r_a = np.asarray(r_a, dtype=np.float64) * np.ones(k)
-    r_b = np.where(wall, 1.0, np.asarray(r_b, dtype=np.float64) * np.ones(k))
-    g_n = np.asarray(g_n, dtype=np.float64) * np.ones(k)
-    g_t = np.asarray(g_t, dtype=np.float64) * np.ones(k)
-    m_a = density * np.pi * r_a**2
-    m_b = density * np.pi * r_b**2
-    meff = np.where(wall, m_a, m_a * m_b / (m_a + m_b))
+    wall, k, r_a, r_b, g_n, g_t, m_a, m_b, meff = impact_arrays(wall, r_a, r_b, g_n, g_t,
+                                                                density)
     w0 = np.sqrt(stiffness / meff)
     beta = 0.5 * gamma_n
     tc = np.pi / np.sqrt(w0**2 - beta**2)
