@@ -18,7 +18,8 @@ from helpers import ROOT
 PACKAGE = ROOT / "tmill"
 #: Layers, lowest first: the top-level module or subpackage names of each.
 LAYERS: list[set[str]] = [
-    {"__version__", "errors", "frame", "schema", "neighbours_np", "paths", "progress", "runtime"},
+    {"__version__", "errors", "frame", "schema", "neighbours_np", "paths", "progress", "runtime",
+     "fracture"},
     {"scene"},
     {"engine"},
     {"io"},
@@ -88,7 +89,8 @@ def test_imports_point_down_the_layers(path):
         assert other <= own, f"imports tmill.{name} from a higher layer"
 
 
-SECTIONS = "grains|species|contact|contact_pairs|mill|walls|gravity|integrator|run|output|engine"
+SECTIONS = ("grains|species|contact|contact_pairs|mill|walls|gravity|integrator|run|output|engine"
+            "|breakage")
 #: Section reads of a scene by string key: ``scene.data[...]``, ``rf.scene["mill"]``,
 #: ``scene.get("contact")``, ``scene.contact["mu"]`` ... (building an input dict is fine).
 SECTION_KEY = re.compile(

@@ -68,7 +68,11 @@ class Frame:
     tangential; erg); ``open_dissipation``, what the contacts still open at the frame have
     dissipated so far (normal, tangential; erg). With ``output.wear``: ``wear`` (B,) erg, the
     sliding work per wear bin since the measurement began. ``wall_torque`` includes the torque
-    of the lifter bars.
+    of the lifter bars. With ``[breakage]`` the grains change between frames: ``ids`` (N,)
+    int64 are the frame's grains' stable ids (ascending; a grain keeps its id for life, pieces
+    get new ones), the per-grain arrays and the contacts' ``i``, ``j`` index this frame's rows,
+    ``breakages`` holds the events since the previous frame (:class:`Breakages`) and
+    ``fines_mass`` the mass that has left as fines since step 0 (g).
     """
 
     step: int
@@ -89,6 +93,9 @@ class Frame:
     dissipated: tuple[float, float] | None = None
     open_dissipation: tuple[float, float] | None = None
     wear: np.ndarray | None = None
+    ids: np.ndarray | None = None
+    breakages: Breakages | None = None
+    fines_mass: float | None = None
 
     @property
     def n(self) -> int:
@@ -168,3 +175,61 @@ class Collisions:
     @staticmethod
     def empty() -> Collisions:
         return Collisions(**{name: np.zeros(0, dtype=t) for name, t in Collisions.FIELDS})
+
+
+@dataclass(frozen=True)
+class Breakages:
+    """Breakage events (``[breakage]``): E events, one row each, and their K pieces.
+
+    Per event (E,): ``step`` int64 the step after which the grain broke, ``parent`` int64 its
+    stable id, ``parent_radius`` (cm), ``parent_mass`` (g), ``fines_mass`` (g) the mass of its
+    pieces below ``min_radius`` that left as fines, ``energy`` (erg) the kinetic energy the
+    pieces have minus the parent's. Per piece (K,): ``piece_event`` int64 its event's row,
+    ``piece_id`` int64 its stable id (−1: a fine), ``piece_radius`` (cm, the size it is
+    simulated at: placed inside the parent, tmill.scene.fragments) and ``piece_mass`` (g).
+    The pieces of an event are consecutive rows.
+    """
+
+    step: np.ndarray
+    parent: np.ndarray
+    parent_radius: np.ndarray
+    parent_mass: np.ndarray
+    fines_mass: np.ndarray
+    energy: np.ndarray
+    piece_event: np.ndarray
+    piece_id: np.ndarray
+    piece_radius: np.ndarray
+    piece_mass: np.ndarray
+
+    #: Per-event and per-piece fields in storage order, with their dtypes.
+    EVENT_FIELDS = (("step", np.int64), ("parent", np.int64), ("parent_radius", np.float64),
+                    ("parent_mass", np.float64), ("fines_mass", np.float64),
+                    ("energy", np.float64))
+    PIECE_FIELDS = (("piece_event", np.int64), ("piece_id", np.int64),
+                    ("piece_radius", np.float64), ("piece_mass", np.float64))
+
+    def __len__(self) -> int:
+        return int(self.step.shape[0])
+
+    @property
+    def pieces(self) -> int:
+        return int(self.piece_id.shape[0])
+
+    @staticmethod
+    def concat(parts: list[Breakages]) -> Breakages:
+        """The events of ``parts`` in order, the pieces' ``event`` renumbered to the whole."""
+        if not parts:
+            return Breakages.empty()
+        out: dict[str, np.ndarray] = {}
+        for name, t in Breakages.EVENT_FIELDS + Breakages.PIECE_FIELDS:
+            out[name] = np.concatenate([np.asarray(getattr(p, name), dtype=t) for p in parts])
+        shift = np.cumsum([0] + [len(p) for p in parts[:-1]])
+        out["piece_event"] = np.concatenate(
+            [np.asarray(p.piece_event, dtype=np.int64) + s for p, s in zip(parts, shift,
+                                                                            strict=True)])
+        return Breakages(**out)
+
+    @staticmethod
+    def empty() -> Breakages:
+        return Breakages(**{name: np.zeros(0, dtype=t) for name, t in
+                            Breakages.EVENT_FIELDS + Breakages.PIECE_FIELDS})

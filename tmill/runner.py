@@ -193,7 +193,8 @@ def _new_writer(scene: Scene, out: Path, overwrite: bool, arch: str,
     return RunWriter(out, meta, static,
                      quantities=quantities, contacts=outq.contacts, overwrite=overwrite,
                      versions={"tmill": __version__, "taichi": ti.__version__},
-                     collisions=outq.collisions, wear_bins=sim_wear_bins(scene))
+                     collisions=outq.collisions, wear_bins=sim_wear_bins(scene),
+                     variable=scene.breakage is not None)
 
 
 def sim_wear_bins(scene: Scene) -> int:

@@ -23,7 +23,7 @@ class Key:
 
     ``kind`` is one of ``"float"``, ``"int"``, ``"bool"``, ``"str"``, ``"choice"``, ``"vec2"``
     (two floats), ``"range2"`` (two floats, min ≤ max), ``"floats"``, ``"vec2s"`` (list of pairs),
-    ``"str2"`` (two strings).
+    ``"str2"`` (two strings), ``"fractions"`` (an integer or a list of floats).
     ``lo``/``hi`` bound numbers (``lo_open`` excludes lo itself), ``choices`` lists valid strings.
     """
 
@@ -129,6 +129,11 @@ def coerce(key: Key, path: str, value: Any) -> Any:
         for i, x in enumerate(out):
             _check_bounds(key, f"{path}[{i}]", x)
         return out
+    if k == "fractions":  # a count k or a list of numbers (tmill.scene.breakage checks the rest)
+        if isinstance(value, int) and not isinstance(value, bool):
+            return value
+        items = _list(path, value)
+        return [_num(f"{path}[{i}]", x, False) for i, x in enumerate(items)]
     if k == "vec2s":
         items = _list(path, value)
         out = []

@@ -190,7 +190,8 @@ def test_mutated_scene_is_valid_or_one_line_error(tmp_path, capsys, case):
     if key is not None:
         # The named key is the mutated one, its table, or one of the cross-checks.
         cross = {"grains", "grains.count", "grains.radius", "integrator.dt", "run",
-                 "run.frame_interval", "run.measure_time", "toml"}
+                 "run.frame_interval", "run.measure_time", "toml", "breakage.model",
+                 "breakage.min_radius"}
         assert (key in cross or any(key == o or o.startswith(key + ".") or key.startswith(o)
                                     for o in ops)), (key, ops)
 

@@ -22,8 +22,8 @@ from tmill.analysis.fits import block_sem, exponential_fit, jackknife_error, lin
 from tmill.analysis.maps import close_pairs
 
 __all__ = [
-    "AnalysedFrame", "ChainRecords", "HighPressureEvents", "MillObservables", "PressureLevels",
-    "PressureRatios", "level_key", "ratio_summary",
+    "AnalysedFrame", "ChainRecords", "FrameGrains", "HighPressureEvents", "MillObservables",
+    "PressureLevels", "PressureRatios", "level_key", "ratio_summary",
 ]
 
 #: Contiguous blocks of frames of the L₀ jackknife.
@@ -48,7 +48,10 @@ class AnalysedFrame:
 
     ``index``: its place among the analysed frames (0..F−1); ``position`` (N, 2) cm;
     ``pressure`` (N,) dyn; ``chains``: a :class:`ForceChains` that labelled this frame;
-    ``velocity`` (N, 2) cm/s and ``omega`` (N,) rad/s when recorded, else None.
+    ``velocity`` (N, 2) cm/s and ``omega`` (N,) rad/s when recorded, else None; ``radius``
+    (N,) cm, ``mass`` (N,) g and ``inertia`` (N,) g cm² of the frame's grains (None: the run's
+    arrays); ``ids`` (N,) int64 their stable ids in a run with breakage, whose N changes from
+    frame to frame (None: a fixed N, grain k is row k in every frame).
     """
 
     index: int
@@ -57,6 +60,10 @@ class AnalysedFrame:
     chains: ForceChains
     velocity: np.ndarray | None = None
     omega: np.ndarray | None = None
+    radius: np.ndarray | None = None
+    mass: np.ndarray | None = None
+    inertia: np.ndarray | None = None
+    ids: np.ndarray | None = None
 
     @functools.cached_property
     def finite(self) -> np.ndarray:
@@ -67,6 +74,45 @@ class AnalysedFrame:
     def in_chain(self) -> np.ndarray:
         """(N,) bool: grains in a force chain."""
         return self.chains.labels >= 0
+
+
+@dataclass(frozen=True)
+class FrameGrains:
+    """Which grains the analysed frames hold: ``ids`` (F, W) int64, the id series of a run with
+    breakage (−1 where a column is empty), or None for a fixed N; ``radius`` (N,) cm, ``mass``
+    (N,) g and ``inertia`` (N,) g cm², the run's arrays (by id with breakage)."""
+
+    ids: np.ndarray | None
+    radius: np.ndarray
+    mass: np.ndarray
+    inertia: np.ndarray
+
+    def at(self, t: int) -> tuple[np.ndarray | slice, np.ndarray | None, np.ndarray,
+                                  np.ndarray, np.ndarray]:
+        """Analysed frame ``t``: (its columns of the padded series, its ids or None, its
+        radius, mass, inertia)."""
+        if self.ids is None:
+            return slice(None), None, self.radius, self.mass, self.inertia
+        keep = self.ids[t] >= 0
+        ids = self.ids[t][keep]
+        return keep, ids, self.radius[ids], self.mass[ids], self.inertia[ids]
+
+    @property
+    def count(self) -> np.ndarray:
+        """(F,) int64 grains in each analysed frame."""
+        if self.ids is None:
+            raise ValueError("a run of fixed N: every frame holds all the run's grains")
+        return (self.ids >= 0).sum(axis=1)
+
+    def first_mass(self) -> float:
+        """The mass (g) of the first analysed frame's grains."""
+        return float(self.mass.sum() if self.ids is None else self.at(0)[3].sum())
+
+    def mean_radius(self) -> float:
+        """The mean radius (cm) over the analysed grain-frames (all grains for a fixed N)."""
+        if self.ids is None:
+            return float(self.radius.mean())
+        return float(self.radius[self.ids[self.ids >= 0]].mean())
 
 
 class PressureLevels:
@@ -287,7 +333,8 @@ class MillObservables:
 
     ``mass``, ``inertia``: (N,) g and g cm²; ``recorded``: the run's (F,) series of the analysed
     frames ``drum_omega`` (rad/s), ``wall_torque`` (dyn cm), ``wall_work`` (erg) and
-    ``kinetic_energy`` (erg).
+    ``kinetic_energy`` (erg). A frame with ``ids`` (a run with breakage) uses its own grains'
+    masses and inertias, and the torque balance each frame's mass.
     """
 
     def __init__(self, mass: np.ndarray, inertia: np.ndarray,
@@ -301,17 +348,23 @@ class MillObservables:
         self._com: list[np.ndarray] = []
         self._ke: list[float] = []
         self._ke_parts = ""
+        #: (F,) g the grains' mass in each frame, when it changes (a run with breakage).
+        self.mass_series: np.ndarray | None = None
+        self._masses: list[float] = []
 
     def add(self, fr: AnalysedFrame) -> None:
-        m, pos = self.mass, fr.position
-        self._com.append(np.array([(m * pos[:, 0]).sum(), (m * pos[:, 1]).sum()])
-                         / self.total_mass)
+        m, inertia, total, pos = self.mass, self.inertia, self.total_mass, fr.position
+        if fr.ids is not None:  # grains break: this frame's own grains
+            m, inertia = fr.mass, fr.inertia
+            total = float(m.sum())
+            self._masses.append(total)
+        self._com.append(np.array([(m * pos[:, 0]).sum(), (m * pos[:, 1]).sum()]) / total)
         if fr.velocity is None:
             return
         ke = 0.5 * (m * (fr.velocity ** 2).sum(-1)).sum()
         self._ke_parts = "velocity and mass"
         if fr.omega is not None:
-            ke = ke + 0.5 * (self.inertia * fr.omega ** 2).sum()
+            ke = ke + 0.5 * (inertia * fr.omega ** 2).sum()
             self._ke_parts = "velocity, omega, mass and inertia"
         self._ke.append(ke)
 
@@ -319,6 +372,8 @@ class MillObservables:
         """Gather ``com`` (F, 2) cm, drum axis at the origin, and ``kinetic_energy`` (F,) erg
         with its ``kinetic_energy_source`` (the recorded observable without velocities)."""
         self.com = np.array(self._com).reshape(-1, 2)
+        if self._masses:
+            self.mass_series = np.array(self._masses)
         if self._ke_parts:
             self.kinetic_energy = np.array(self._ke)
             self.kinetic_energy_source = self._ke_parts
@@ -331,7 +386,8 @@ class MillObservables:
         −M g x_cm, grain–grain torques cancel), ``g`` in cm/s². Means with block errors."""
         tau = self.wall_torque
         tau_mean = float(np.nanmean(tau)) if np.isfinite(tau).any() else float("nan")
-        grav = self.total_mass * g * self.com[:, 0]
+        mass = self.total_mass if self.mass_series is None else self.mass_series
+        grav = mass * g * self.com[:, 0]
         g_mean = float(grav.mean())
         return {
             "wall_torque_mean": tau_mean, "wall_torque_sem": block_sem(tau),

@@ -207,6 +207,11 @@ class Comminution:
     :class:`RunStatistics` with it (the chain rule and frame selection as its keywords) and
     returns self; read :attr:`result` and :meth:`summary`. Inside a statistics pass:
     ``RunStatistics(extra=[c])`` calls :meth:`begin`, :meth:`add` per frame and :meth:`finish`.
+
+    In a run with breakage the grains are followed by id: the per-grain arrays have one column
+    per grain id issued (``rf.n``, as the collisions' ``i``, ``j``), and a grain absent from a
+    frame (broken, or not yet made) has no pressure there: its hazard counts as zero in that
+    frame, and its per-grain stress rate is the mean over all analysed frames.
     """
 
     def __init__(self, options: ComminutionOptions | None = None) -> None:
@@ -233,19 +238,26 @@ class Comminution:
         nf, n = len(frames), rf.n
         self._pressure = np.zeros((nf, n))
         self._chain = np.zeros((nf, n), dtype=bool)
-        self._position = np.zeros((nf, n, 2))
-        self._rule = self.options.surface.resolved(rf.radius)
+        # An absent grain is nowhere (NaN): the hazard maps then leave it out.
+        self._position = np.full((nf, n, 2), np.nan) if rf.variable else np.zeros((nf, n, 2))
+        self._radius, known = rf.radius, rf.radius
+        if rf.variable:  # an id whose row was never written has no pressure either
+            known = rf.radius[np.isfinite(rf.radius)]
+            self._radius = np.where(np.isfinite(rf.radius), rf.radius, 1.0)
+        self._rule = self.options.surface.resolved(known)
         self._near: list[np.ndarray] = []
         self._surface = None
 
     def add(self, fr: AnalysedFrame) -> None:
         """One analysed frame: its pressures, chain members and, with collisions, free surface."""
         t = fr.index
-        self._pressure[t] = np.nan_to_num(fr.pressure)
-        self._chain[t] = fr.in_chain
-        self._position[t] = fr.position
+        cols = slice(None) if fr.ids is None else fr.ids  # by id when grains break
+        self._pressure[t, cols] = np.nan_to_num(fr.pressure)
+        self._chain[t, cols] = fr.in_chain
+        self._position[t, cols] = fr.position
         if self._rf.has_collisions:
-            surface = free_surface(fr.position, self._rf.radius, self._half, self._rule,
+            radius = self._rf.radius if fr.radius is None else fr.radius
+            surface = free_surface(fr.position, radius, self._half, self._rule,
                                    drum=self._rf.drum_diameter is not None)
             self._near.append(np.packbits(surface.near.reshape(-1)))
             self._surface = surface
@@ -260,9 +272,9 @@ class Comminution:
         a, b = int(self._frames[0]), int(self._frames[-1])
         first, last = int(rf.step[a]) - every, int(rf.step[b])
         duration = (last - first) * float(rf.scene.dt)
-        stress = stress_rates(opt.stress, self._pressure, rf.radius, self._chain)
-        maps = hazard_maps(opt.stress, self._position, self._pressure, rf.radius, self._chain,
-                           self._half, opt.bins)
+        stress = stress_rates(opt.stress, self._pressure, self._radius, self._chain)
+        maps = hazard_maps(opt.stress, self._position, self._pressure, self._radius,
+                           self._chain, self._half, opt.bins)
         parts: dict[str, Any] = {}
         events = None
         if rf.has_collisions:
@@ -360,7 +372,7 @@ class Comminution:
                 impact = [r.total, r.chain, float(r.expected[near_inc].sum()) / duration]
             for m in opt.moduli:
                 st_model, _ = opt.models(factor, m)
-                s = stress_rates(st_model, self._pressure, rf.radius, self._chain)
+                s = stress_rates(st_model, self._pressure, self._radius, self._chain)
                 total = s.total + (0.0 if math.isnan(impact[0]) else impact[0])
                 rows.append(SensitivityRow(
                     sigma0_factor=float(factor), sigma0=st_model.sigma0, modulus=float(m),

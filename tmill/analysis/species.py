@@ -28,7 +28,8 @@ SPECIES_CSV_NAMES = ("species.csv", "species_maps.csv")
 class SpeciesStatistics:
     """One species' share of the analysed frames.
 
-    ``grains``: its grains; ``grain_frames``: its grain-frames with a finite pressure;
+    ``grains``: its grains (in a run with breakage: the grain ids of it issued, pieces
+    included); ``grain_frames``: its grain-frames with a finite pressure;
     ``pressure_mean`` (dyn) over them; ``fraction_above``: ``{level_key(P): fraction of its
     grain-frames with P_i > P}``; ``chain_fraction``: fraction of its grain-frames in a force
     chain; ``chain_pressure_mean`` (dyn): mean P_i of those; ``chains_with``: fraction of all
@@ -63,6 +64,8 @@ class SpeciesSplit:
     ``species_id`` (N,) int: each grain's species; ``names``: the species' names by index;
     ``levels`` (dyn): thresholds of ``fraction_above``; ``half_width`` (cm), ``bins``, ``high``
     (dyn): as for :class:`~tmill.analysis.maps.PressureMaps`, one per species in :attr:`maps`.
+    In a run with breakage ``species_id`` is by grain id and each frame's grains are looked
+    up by their ``ids``.
     """
 
     def __init__(self, species_id: np.ndarray, names: Sequence[str], levels: Sequence[float],
@@ -89,7 +92,10 @@ class SpeciesSplit:
         p, finite, in_chain = fr.pressure, fr.finite, fr.in_chain
         labels = fr.chains.labels
         self._chains += int(fr.chains.n_chains)
-        for k, sel in enumerate(self._masks):
+        masks = self._masks
+        if fr.ids is not None:  # grains break: this frame's grains by their ids
+            masks = [self.species_id[fr.ids] == k for k in range(len(self.names))]
+        for k, sel in enumerate(masks):
             ok = sel & finite
             member = ok & in_chain
             self._count[k] += int(ok.sum())

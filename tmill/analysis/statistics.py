@@ -32,6 +32,7 @@ import numpy as np
 from tmill.analysis.accumulators import (
     AnalysedFrame,
     ChainRecords,
+    FrameGrains,
     HighPressureEvents,
     MillObservables,
     PressureLevels,
@@ -164,7 +165,10 @@ class RunStatistics:
         self.frame_index = frames
         self.step = np.asarray(rf.step[sl])
         self.time = np.asarray(rf.time[sl])
-        self._describe(rf)
+        # With breakage the series are padded (F, W): each frame's own grains are picked out.
+        grains = FrameGrains(np.asarray(rf.series("id")[sl], dtype=np.int64) if rf.variable
+                             else None, rf.radius, rf.mass, rf.inertia)
+        self._describe(rf, grains)
         half = self._half_width(position)
         nf = int(frames.shape[0])
         self.maps = PressureMaps(half, self.bins, self.high)
@@ -182,17 +186,19 @@ class RunStatistics:
         for acc in self.extra:
             acc.begin(rf, frames, half)
         for t, k in enumerate(frames):
-            pos = np.asarray(position[t], dtype=np.float64)
+            rows, ids, radius, mass, inertia = grains.at(t)
+            pos = np.asarray(position[t][rows], dtype=np.float64)
             c = rf.contacts(int(k))
-            p = grain_pressure(pressure[t], c, self.pressure_walls)
-            fc = self.chains.compute(pos, rf.radius, p, c.grain_pairs(),
+            p = grain_pressure(pressure[t][rows], c, self.pressure_walls)
+            fc = self.chains.compute(pos, radius, p, c.grain_pairs(),
                                      fn=np.asarray(c.fn)[c.j >= 0])
-            fr = AnalysedFrame(t, pos, p, fc, None if velocity is None else velocity[t],
-                               None if omega is None else omega[t])
+            fr = AnalysedFrame(t, pos, p, fc, None if velocity is None else velocity[t][rows],
+                               None if omega is None else omega[t][rows], radius, mass,
+                               inertia, ids)
             for acc in (*feed, *self.extra):
                 acc.add(fr)
             self.maps.add(fr.position, fr.pressure, fr.in_chain)
-            self.charge.add(Frame(int(self.step[t]), float(self.time[t]), pos, rf.radius, p, c,
+            self.charge.add(Frame(int(self.step[t]), float(self.time[t]), pos, radius, p, c,
                                   velocity=fr.velocity))
         for acc in (self._chains, self._ratios, self._events, self._mill, *self.extra):
             acc.finish()
@@ -226,14 +232,27 @@ class RunStatistics:
             )
         return frames
 
-    def _describe(self, rf: RunFile) -> None:
-        """The run's scene and grains as the results need them."""
+    def _describe(self, rf: RunFile, grains: FrameGrains) -> None:
+        """The run's scene and grains as the results need them. With breakage: the grains and
+        mass of the first analysed frame, the mean radius over the analysed grain-frames."""
         scene = rf.scene
         self.scene = scene
         self.scene_name = str(rf.meta.get("scene_name", ""))
-        self.n_grains = rf.n
-        self.total_mass = float(rf.mass.sum())
-        self.mean_radius = float(rf.radius.mean())
+        self.n_grains = rf.n if grains.ids is None else int(grains.count[0])
+        self.total_mass = grains.first_mass()
+        self.mean_radius = grains.mean_radius()
+        #: (F,) int64 grains in each analysed frame with breakage (None for a fixed N).
+        self.grains_series = None if grains.ids is None else grains.count
+        #: (F,) g the mass left as fines by each analysed frame (None without breakage).
+        self.fines_mass_series = None
+        self._variable: dict[str, Any] = {}
+        if grains.ids is not None:
+            self.fines_mass_series = np.asarray(rf.series("fines_mass"))[self.frame_index]
+            self._variable = _variable_summary(rf, self.frame_index, self.grains_series)
+            self.notes.append(
+                f"grains break: {self.grains_series[0]} grains in the first analysed frame, "
+                f"{self.grains_series[-1]} in the last; per-frame quantities use each frame's "
+                "own grains")
         self.drum_diameter = None if scene.mill is None else scene.mill.diameter
         self.drum_omega_scene = 0.0 if scene.mill is None else float(scene.mill.omega)
         self.g = float(scene.gravity.g)
@@ -446,7 +465,10 @@ class RunStatistics:
             "kinetic_energy_recorded_mean": (
                 float(np.nanmean(ker)) if np.isfinite(ker).any() else None),
             "chains_per_frame": float(self.chains_per_frame_series.mean()),
-            "chain_grain_fraction": float(self.chain_grains_series.mean() / self.n_grains),
+            "chain_grain_fraction": (
+                float(self.chain_grains_series.mean() / self.n_grains)
+                if self.grains_series is None
+                else float(np.mean(self.chain_grains_series / self.grains_series))),
             "chain_length_mean": float(length.mean()) if length.size else None,
             "chain_length_max": int(length.max()) if length.size else 0,
             "chain_length_decay": self.chain_length_decay,
@@ -465,6 +487,8 @@ class RunStatistics:
         }
         if self.species is not None:
             out["species"] = self.species.summary()
+        if self._variable:
+            out["variable_grains"] = self._variable
         for acc in self.extra:
             out.update(acc.summary())
         return json_ready(out)
@@ -482,6 +506,8 @@ class RunStatistics:
             "drum_omega_rad_s": self.drum_omega_series, "wall_work_erg": self.wall_work_series,
             **self.charge.per_frame(),
         }
+        if self.grains_series is not None:  # with breakage only: the columns stay as they were
+            per_frame.update(grains=self.grains_series, fines_mass_g=self.fines_mass_series)
         t = self.length_table
         lengths = {"L": t["L"], "chains": t["chains"], "per_frame": t["per_frame"],
                    "max_pressure_mean_dyn": t["max_pressure_mean"],
@@ -507,3 +533,14 @@ class RunStatistics:
         self._need()
         return write_tables(directory, self.tables(), overwrite=overwrite)
 
+
+def _variable_summary(rf: RunFile, frames: np.ndarray, grains: np.ndarray) -> dict[str, Any]:
+    """A run with breakage: the grains of the first and last analysed frame, the ids issued,
+    the fines' mass (g) by the last analysed frame and the events between the first and the
+    last (those after the first, by the last)."""
+    a, b = int(frames[0]), int(frames[-1])
+    events = rf.breakages(a + 1, b + 1)
+    return {"grains_first_frame": int(grains[0]), "grains_last_frame": int(grains[-1]),
+            "ids_issued": rf.n, "fines_mass": float(rf.series("fines_mass")[b]),
+            "breakage_events": len(events), "pieces": int(np.sum(events.piece_id >= 0)),
+            "fines_pieces": int(np.sum(events.piece_id < 0))}

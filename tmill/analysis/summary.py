@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from tmill.analysis.comminution_summary import format_comminution
+from tmill.analysis.grinding import format_grinding
 from tmill.analysis.wear import format_wear
 from tmill.errors import OutputError
 
@@ -197,5 +198,6 @@ def format_summary(s: dict[str, Any]) -> str:
     lines += _charge_lines(s.get("charge"))
     lines += format_comminution(s)
     lines += format_wear(s.get("wear"))
+    lines += format_grinding(s.get("grinding"))
     lines += [f"  note              {n}" for n in s.get("notes", [])]
     return "\n".join(lines)

@@ -10,7 +10,9 @@ The summary includes the expected breakage rates (stress in and out of force cha
 the collision-energy spectrum when the run recorded collisions): docs/comminution.md; and the
 charge shape (toe, shoulder, angle of repose, bed expansion, grains in flight and where they
 land): docs/analysis.md, "Charge shape"; for a drum that recorded wear or collisions, the liner
-wear and impacts per shell sector and lifter face: docs/analysis.md, "Liner wear and impacts".
+wear and impacts per shell sector and lifter face: docs/analysis.md, "Liner wear and impacts";
+for a run whose grains break ([breakage]), the grinding kinetics (size distribution, S_i, B_ij):
+tmill/analysis/grinding.py.
 """
 
 from __future__ import annotations
@@ -103,6 +105,14 @@ def liner_wear(args: argparse.Namespace):
     return LinerWear(options)
 
 
+def grinding_analysis():
+    """A :class:`~tmill.analysis.grinding.GrindingAnalysis`, silent on a run whose grains do not
+    break (its summary and figures are then unchanged)."""
+    from tmill.analysis.grinding import GrindingAnalysis, GrindingOptions
+
+    return GrindingAnalysis(GrindingOptions(required=False))
+
+
 def chain_rule(args: argparse.Namespace) -> ChainRule:
     """The rule the options of :func:`add_chain_options` give; a bad value is one line."""
     from tmill.errors import TmillError
@@ -153,7 +163,8 @@ def main(args: argparse.Namespace) -> int:
     stats = RunStatistics(rule.threshold, rule.alignment, rule.criterion, start=args.start,
                           stride=args.stride, by_species=args.by_species, linking=rule.linking,
                           pressure_walls=args.pressure_walls,
-                          extra=[comminution(args), liner_wear(args)])
+                          extra=[comminution(args), liner_wear(args),
+                                 grinding_analysis()])
     stats.compute(args.run)
     summary = stats.summary()
     if stats.truncated:

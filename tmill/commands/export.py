@@ -77,6 +77,10 @@ def main(args: argparse.Namespace) -> int:
         with RunFile(args.from_run) as rf:
             if rf.n_frames == 0:
                 raise TmillError(f"{args.from_run}: the run file has no committed frames")
+            if rf.variable:
+                # The deck would continue the run without breakage: another model, silently.
+                raise TmillError(f"{args.from_run}: its grains break ([breakage]), which LAMMPS "
+                                 "cannot continue; export a frame of a run without breakage")
             if not -rf.n_frames <= args.frame < rf.n_frames:
                 raise TmillError(f"--frame {args.frame}: the run has frames 0..{rf.n_frames - 1}")
             scene: SceneConfig = rf.scene
@@ -154,16 +158,35 @@ def _export_gsd(args: argparse.Namespace) -> int:
         if out.resolve() == rf.path.resolve():
             raise TmillError(f"--out {out}: that is the run file itself; choose FILE.gsd")
         check_writable(out, args.overwrite)  # before the chains are computed
-        # Without a drum the box is the grains' reach over the frames written (a second read).
-        reach = [] if rf.drum_diameter else [rf.frame(k).position for k in picked]
-        box = gio.box_of(reach, rf.radius, rf.drum_diameter)
+        box = _box(rf, picked)
         chains = not args.no_chains and rf.has_contacts
         n = gio.write_gsd(out, _items(rf, picked, chains), box, overwrite=args.overwrite)
-        grains = rf.n
+        grains = str(rf.n)
+        if rf.variable:  # each GSD frame carries its own N
+            count = rf.series("n_grains")[list(picked)] if len(picked) else [0]
+            grains = f"{min(count)}–{max(count)}"
         note = "" if rf.has_contacts else " (the run recorded no contacts: no bonds, no chains)"
     print(f"wrote {out}: {n} frames of {grains} grains, 2D box {box[0]:g} × {box[1]:g} cm; bonds "
           f"'contact' and 'chain'{note}; open it in OVITO")
     return 0
+
+
+def _box(rf: RunFile, picked: range) -> tuple[float, float]:
+    """The GSD box: the drum, or without one the grains' reach over the frames written (a
+    second read; frames of a run with breakage each with their own grains)."""
+    import numpy as np
+
+    from tmill.io import gsd as gio
+
+    if rf.drum_diameter:
+        return gio.box_of([], rf.radius, rf.drum_diameter)
+    frames = [rf.frame(k) for k in picked]
+    if not rf.variable:
+        return gio.box_of([fr.position for fr in frames], rf.radius, None)
+    if not frames:
+        return gio.box_of(np.zeros((0, 2)), np.zeros(0), None)
+    return gio.box_of(np.concatenate([fr.position for fr in frames]),
+                      np.concatenate([fr.radius for fr in frames]), None)
 
 
 def _items(rf: RunFile, picked: range, chains: bool) -> Iterator[Item]:

@@ -5,7 +5,9 @@ maps of the first, second and third run, on shared colour scales. Also the break
 each run (breakage_maps_<k>: stress in and out of chains; impact too when the run recorded
 collisions) and, for runs with collisions, the cumulative collision frequency
 (collision_frequency): docs/comminution.md. For each drum that recorded wear or collisions, the
-liner wear and impacts per shell sector and lifter face (liner_wear_<k>): docs/analysis.md.
+liner wear and impacts per shell sector and lifter face (liner_wear_<k>): docs/analysis.md. For
+each run whose grains break ([breakage]), the grinding curve, median size, S_i and B_ij
+(grinding_<k>): tmill/analysis/grinding.py.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from tmill.commands.analyze import (
     add_wear_options,
     chain_rule,
     comminution,
+    grinding_analysis,
     liner_wear,
 )
 
@@ -50,6 +53,7 @@ def main(args: argparse.Namespace) -> int:
         planned_comminution_outputs,
     )
     from tmill.analysis.figures import draw_figures, planned_outputs, regime_label
+    from tmill.analysis.grinding_figures import draw_grinding_figures, planned_grinding_outputs
     from tmill.analysis.statistics import RunStatistics, open_run
     from tmill.analysis.wear_figures import draw_wear_figures, planned_wear_outputs
     from tmill.errors import OutputError, TmillError
@@ -63,22 +67,25 @@ def main(args: argparse.Namespace) -> int:
     if not args.overwrite:  # refuse before the analysis, not after it
         with_events = any(_has_collisions(path) for path in args.runs)
         with_wear = [_has_collisions(path, wear=True) for path in args.runs]
+        breaks = [_breaks(path) for path in args.runs]
         for name in (planned_outputs(len(args.runs), snapshots, formats)
                      + planned_comminution_outputs(len(args.runs), with_events, formats)
-                     + planned_wear_outputs(with_wear, formats)):
+                     + planned_wear_outputs(with_wear, formats)
+                     + planned_grinding_outputs(breaks, formats)):
             if (out / name).exists():
                 raise OutputError(f"{out / name}: already exists; pass --overwrite to replace it")
     rule = chain_rule(args)
-    stats_list, frames, breakage, wear = [], [], [], []
+    stats_list, frames, breakage, wear, grind = [], [], [], [], []
     for path in args.runs:
         rf = open_run(path)
         try:
             breakage.append(comminution(args))
             wear.append(liner_wear(args))
+            grind.append(grinding_analysis())
             st = RunStatistics(rule.threshold, rule.alignment, rule.criterion, start=args.start,
                                stride=args.stride, linking=rule.linking,
                                pressure_walls=args.pressure_walls,
-                               extra=[breakage[-1], wear[-1]])
+                               extra=[breakage[-1], wear[-1], grind[-1]])
             st.compute(rf)
             if snapshots:
                 frames.append(rf.frame(int(st.frame_index[-1])))
@@ -95,6 +102,9 @@ def main(args: argparse.Namespace) -> int:
         [st.drum_diameter for st in stats_list], overwrite=args.overwrite, formats=formats)
     written += draw_wear_figures([w.result for w in wear], [regime_label(st) for st in stats_list],
                                  out, overwrite=args.overwrite, formats=formats)
+    written += draw_grinding_figures([g.result for g in grind],
+                                     [regime_label(st) for st in stats_list], out,
+                                     overwrite=args.overwrite, formats=formats)
     print(f"wrote {len(written)} files to {out}: "
           + ", ".join(sorted({p.stem for p in written}, key=_fig_order)))
     return 0
@@ -111,6 +121,20 @@ def _has_collisions(path: str, wear: bool = False) -> bool:
     try:
         with open_run(path) as rf:
             return bool(wear_applies(rf) if wear else rf.has_collisions)
+    except TmillError:
+        return False
+
+
+def _breaks(path: str) -> bool:
+    """Whether the run at ``path`` is one whose grains break (it gets a grinding figure); False
+    for what cannot be read: the analysis will say why."""
+    from tmill.analysis.grinding import grinding_applies
+    from tmill.analysis.statistics import open_run
+    from tmill.errors import TmillError
+
+    try:
+        with open_run(path) as rf:
+            return grinding_applies(rf)
     except TmillError:
         return False
 

@@ -36,7 +36,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def chain_labels(run: str | os.PathLike, rule: ChainRule = PAPER_RULE) -> ChainLabels | None:
     """The chain label of every grain in every committed frame of ``run`` by ``rule``, with the
-    rule as attributes; None when the run recorded no contacts or no frame."""
+    rule as attributes; None when the run recorded no contacts or no frame. A run with breakage
+    gets (F, W) labels, W the most grains of a frame: frame k's in its first columns, −1 after."""
     import numpy as np
 
     from tmill.analysis.chains import ForceChains
@@ -47,9 +48,10 @@ def chain_labels(run: str | os.PathLike, rule: ChainRule = PAPER_RULE) -> ChainL
     with RunFile(run) as rf:
         if not rf.has_contacts or rf.n_frames == 0:
             return None
-        labels = np.full((rf.n_frames, rf.n), -1, dtype=np.int32)
+        width = int(rf.series("n_grains").max(initial=0)) if rf.variable else rf.n
+        labels = np.full((rf.n_frames, width), -1, dtype=np.int32)
         for k, frame in enumerate(rf.frames()):
-            labels[k] = fc.compute_frame(frame).labels
+            labels[k, : frame.n] = fc.compute_frame(frame).labels
     attrs = {"description": "force-chain label per frame and grain (0 = longest chain, "
              "-1 = none); tmill.analysis.ForceChains", **rule.as_dict()}
     return ChainLabels(labels, attrs)

@@ -34,6 +34,7 @@ from tmill.engine.state import (
     EV_START,
     FAULT_EVENTS,
     State,
+    live_count,
 )
 from tmill.frame import Collisions
 
@@ -109,7 +110,8 @@ def make_recorder(spec: Spec, st: State, access: GrainAccess) -> EventRecorder:
 
 
 def make_open_energy(spec: Spec, st: State) -> Callable:
-    n, nb = spec.n, max(1, spec.n_boundaries)
+    nb = max(1, spec.n_boundaries)
+    live = live_count(spec, st)
 
     @ti.kernel
     def open_energy() -> ti.types.vector(2, ti.f64):
@@ -118,11 +120,11 @@ def make_open_energy(spec: Spec, st: State) -> Callable:
         minus this at its end. Summed serially, in slot order."""
         total = ti.Vector([0.0, 0.0])
         ti.loop_config(serialize=True)
-        for s in range(st.nb_start[n]):
+        for s in range(st.nb_start[live()]):
             r = st.nb_event[s]
             total += ti.Vector([r[EV_EN], r[EV_ET]])
         ti.loop_config(serialize=True)
-        for i in range(n):
+        for i in range(live()):
             for b in ti.static(range(nb)):
                 r = st.wall_event[i, b]
                 total += ti.Vector([r[EV_EN], r[EV_ET]])
@@ -161,10 +163,13 @@ class EventLog:
         v = self._open()
         return float(v[0]), float(v[1])
 
-    def drain(self) -> None:
+    def drain(self, ids: np.ndarray | None = None, keep: bool = True) -> Collisions | None:
+        """Move the buffer's events here (if ``keep``) and return them, by scene index (None
+        when there were none). ``ids``: where grains break, the stable id of each scene
+        index; the kept events then name their grains by id."""
         m = int(self._st.n_events[None])
         if m == 0:
-            return
+            return None
         pair = np.empty((m, 2), np.int32)
         value = np.empty((m, EV_SIZE + 1), np.float64)
         self._read(m, pair, value)
@@ -172,9 +177,20 @@ class EventLog:
         pair, value = pair[order], value[order]
         # Columns: start, end, then the record's fields from EV_VN on, in Collisions' order.
         cols = {name: value[:, c].copy() for c, (name, _) in enumerate(Collisions.FIELDS[4:], 2)}
-        self._parts.append(Collisions(
-            i=pair[:, 0].copy(), j=pair[:, 1].copy(), start=value[:, 0].astype(np.int64),
-            end=value[:, 1].astype(np.int64), **cols))
+        batch = Collisions(i=pair[:, 0].copy(), j=pair[:, 1].copy(),
+                           start=value[:, 0].astype(np.int64),
+                           end=value[:, 1].astype(np.int64), **cols)
+        if keep:
+            kept = batch
+            if ids is not None:
+                # Ids ascend with the scene index, so i < j still holds.
+                j = batch.j
+                kept = Collisions(**{**{f: getattr(batch, f) for f, _ in Collisions.FIELDS},
+                                     "i": ids[batch.i].astype(np.int32),
+                                     "j": np.where(j >= 0, ids[np.maximum(j, 0)], j)
+                                     .astype(np.int32)})
+            self._parts.append(kept)
+        return batch
 
     def take(self) -> Collisions:
         """The events ended since the last ``take`` (or :meth:`load`), and forget them."""

@@ -18,7 +18,7 @@ from tmill.engine.collisions import EventRecorder
 from tmill.engine.contacts import ContactLaw
 from tmill.engine.integrators import Integrator
 from tmill.engine.spec import Spec
-from tmill.engine.state import EV_SIZE, State
+from tmill.engine.state import EV_SIZE, State, live_count
 
 TINY = 1e-12
 
@@ -283,12 +283,12 @@ def _make_crossing(spec: Spec, st: State, access: GrainAccess, integ: Integrator
 
 
 def _make_sweep(spec: Spec, st: State, grain_forces: Callable, crossing: Callable) -> Callable:
-    n = spec.n
     crossings, track = spec.crossing_correction, spec.track_dissipation
+    live = live_count(spec, st)
 
     @ti.func
     def clear_forces(rec: ti.template()):
-        for i in range(n):
+        for i in range(live()):
             st.force[i] = ti.Vector([0.0, 0.0, 0.0])
             if ti.static(rec):  # pressures are a frame quantity: not summed while stepping
                 st.pressure[i] = 0.0
@@ -306,7 +306,7 @@ def _make_sweep(spec: Spec, st: State, grain_forces: Callable, crossing: Callabl
         power_n = 0.0
         power_t = 0.0
         n_cross = 0
-        for i in range(n):
+        for i in range(live()):
             fi, torque_i, pn_i, pt_i, n_cross = grain_forces(i, step, omega, n_cross, rec, False)
             st.force[i] = fi
             torque += torque_i

@@ -91,22 +91,30 @@ class EnergyGuard:
 
     def __post_init__(self) -> None:
         self.rel = float(self.rel) + 0.5 * stiffest_omega_dt(self.sim) ** 2
-        e, ke = self._measure(self.sim)
-        self.lowest = e["total"] - self.sim.wall_work
-        self.lowest_step = self.sim.step
+        self._start(self.sim, *self._measure(self.sim))
+
+    def _start(self, sim: Simulation, e: dict[str, float], ke: np.ndarray) -> None:
+        self.lowest = e["total"] - sim.wall_work
+        self.lowest_step = sim.step
         self.scale = e["kinetic_translational"] + e["kinetic_rotational"] + e["elastic"]
         self._ke = ke
+        self._grains = sim.grains
 
     @staticmethod
     def _measure(sim: Simulation) -> tuple[dict[str, float], np.ndarray]:
         e = sim.energies()
         _x, v = sim.kinematics()
-        sc = sim.scene
-        ke = 0.5 * sc.mass * (v[:, 0] ** 2 + v[:, 1] ** 2) + 0.5 * sc.inertia * v[:, 2] ** 2
+        g = sim.grains
+        ke = 0.5 * g.mass * (v[:, 0] ** 2 + v[:, 1] ** 2) + 0.5 * g.inertia * v[:, 2] ** 2
         return e, ke
 
     def __call__(self, sim: Simulation) -> None:
         e, ke = self._measure(sim)
+        if sim.grains is not self._grains:
+            # Grains broke: fines took their energy away and the pieces' spin shares differ,
+            # so the running minimum starts again from the new grains.
+            self._start(sim, e, ke)
+            return
         grain = int(np.argmax(ke - self._ke)) if ke.size else 0
         self._ke = ke
         moving = e["kinetic_translational"] + e["kinetic_rotational"] + e["elastic"]

@@ -32,7 +32,7 @@ from tmill.engine.forces import Forces, make_forces
 from tmill.engine.integrators import Integrator, make_integrator
 from tmill.engine.neighbours import Neighbours, make_neighbours
 from tmill.engine.spec import Spec
-from tmill.engine.state import FAULT_LIST, State
+from tmill.engine.state import FAULT_LIST, State, live_count
 from tmill.engine.stepping import Stepping, make_stepping
 
 
@@ -80,7 +80,8 @@ class Kernels:
 
 
 def _make_kernels(spec: Spec, st: State, parts: StepParts) -> tuple[Callable, ...]:
-    n, dt = spec.n, spec.dt
+    dt = spec.dt
+    live = live_count(spec, st)
     crossings = spec.crossing_correction
     rebuild_d2 = spec.rebuild_d2
     valid_d2 = (0.5 * spec.skin) ** 2  # the list is exact up to skin/2
@@ -115,10 +116,10 @@ def _make_kernels(spec: Spec, st: State, parts: StepParts) -> tuple[Callable, ..
             if mode == 0:
                 maxd2 = predict_all()
             elif mode == 1:
-                for i in range(n):
+                for i in range(live()):
                     st.x_prev[i] = pos(i)
                 if ti.static(crossings):  # the list's flags follow x_prev
-                    for i in range(n):
+                    for i in range(live()):
                         for s in range(st.nb_start[i], st.nb_start[i + 1]):
                             st.nb_touch[s] = touched(i, st.nb_list[s])
             else:
@@ -135,7 +136,7 @@ def _make_kernels(spec: Spec, st: State, parts: StepParts) -> tuple[Callable, ..
                     if mode <= 1:
                         torque, power_n, power_t = forces(step, omega, False)
                         if mode == 1:
-                            for i in range(n):
+                            for i in range(live()):
                                 q[2, i] = 0.5 * dt * dt * acceleration(i)
                             if ti.static(recording):
                                 events.clear()  # not a step: the first step begins them
@@ -154,7 +155,7 @@ def _make_kernels(spec: Spec, st: State, parts: StepParts) -> tuple[Callable, ..
     def measure(omega: ti.f64, step: ti.i64):
         ti.loop_config(serialize=True)
         for _ in range(1):
-            for i in range(n):
+            for i in range(live()):
                 if displacement2(i) > valid_d2:
                     record_fault(FAULT_LIST, step, i, 0.0)
             forces(step, omega, True)

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import taichi as ti
 
 from tmill.engine.spec import Spec
-from tmill.engine.state import EV_SIZE, FAULT_CAPACITY, State
+from tmill.engine.state import EV_SIZE, FAULT_CAPACITY, State, live_count
 
 #: Builds per spatial sort: moving every grain's state is a large part of a build, and grains
 #: move less than skin/2 per build (docs/model.md).
@@ -81,19 +81,20 @@ def _make_carry(spec: Spec, st: State) -> tuple[Callable, Callable]:
     grains' scene indices (the build may have sorted the slots, and the half list may now
     name the pair under its other grain, whose ξ_t is the opposite vector: t flips with n;
     a record is the same from either grain). Pairs new to the list start at 0."""
-    n, history, events = spec.n, spec.history, spec.collisions
+    history, events = spec.history, spec.collisions
+    live = live_count(spec, st)
 
     @ti.func
     def keep():
-        for i in range(n + 1):
+        for i in range(live() + 1):
             st.old_start[i] = st.nb_start[i]
-        for s in range(st.nb_start[n]):
+        for s in range(st.nb_start[live()]):
             st.old_list[s] = st.nb_list[s]
             if ti.static(history):
                 st.old_hist[s] = st.nb_hist[s]
             if ti.static(events):
                 st.old_event[s] = st.nb_event[s]
-        for k in range(n):
+        for k in range(live()):
             st.old_slot[st.ident[k]] = k
 
     @ti.func
@@ -119,7 +120,7 @@ def _make_carry(spec: Spec, st: State) -> tuple[Callable, Callable]:
 
     @ti.func
     def carry():
-        for i in range(n):
+        for i in range(live()):
             oi = st.old_slot[st.ident[i]]
             for s in range(st.nb_start[i], st.nb_start[i + 1]):
                 oj = st.old_slot[st.ident[st.nb_list[s]]]
@@ -150,10 +151,11 @@ def _make_cell_of(spec: Spec) -> Callable:
 
 
 def _make_permute(spec: Spec, st: State) -> Callable:
-    n, order = spec.n, st.order
+    order = st.order
     q, radius = st.q, st.radius
     history, nb, species = spec.history, max(1, spec.n_boundaries), spec.species
     events = spec.collisions
+    live = live_count(spec, st)
 
     @ti.func
     def permute_into_cell_order(enabled):
@@ -161,7 +163,7 @@ def _make_permute(spec: Spec, st: State) -> Callable:
         ``enabled``. The condition is tested inside the loops so that the parallel build can
         call this at a kernel's top level: an ``if`` around the loops would make them one
         serial task."""
-        for k in range(n):
+        for k in range(live()):
             if not enabled:
                 continue
             old = st.cell_grains[k]
@@ -179,7 +181,7 @@ def _make_permute(spec: Spec, st: State) -> Callable:
             if ti.static(events):
                 for b in ti.static(range(nb)):
                     st.wall_event_tmp[k, b] = st.wall_event[old, b]
-        for k in range(n):
+        for k in range(live()):
             if not enabled:
                 continue
             for o in ti.static(range(order)):
@@ -274,8 +276,9 @@ def _make_partners(spec: Spec, st: State, cell_of: Callable, touched: Callable) 
 def _make_rebuild(spec: Spec, st: State, cell_of: Callable, permute: Callable,
                   partners: Callable, near_drum: Callable | None, keep: Callable | None,
                   carry: Callable | None) -> Callable:
-    n, ncx, ncy = spec.n, spec.ncx, spec.ncy
+    ncx, ncy = spec.ncx, spec.ncy
     capacity, sort = spec.nb_capacity, spec.spatial_sort
+    live = live_count(spec, st)
     q = st.q
     has_near, springs = near_drum is not None, keep is not None
     grows = spec.list_grows
@@ -289,7 +292,7 @@ def _make_rebuild(spec: Spec, st: State, cell_of: Callable, permute: Callable,
             keep()
         for c in range(ncx * ncy):
             st.cell_count[c] = 0
-        for i in range(n):
+        for i in range(live()):
             x = ti.Vector([q[0, i][0], q[0, i][1]])
             st.x_ref[i] = x
             cx, cy = cell_of(x)
@@ -300,7 +303,7 @@ def _make_rebuild(spec: Spec, st: State, cell_of: Callable, permute: Callable,
             running += st.cell_count[c]
             st.cell_count[c] = 0  # reused as the fill cursor of the second pass
         st.cell_start[ncx * ncy] = running
-        for i in range(n):
+        for i in range(live()):
             cx, cy = cell_of(st.x_ref[i])
             c = cx * ncy + cy
             st.cell_grains[st.cell_start[c] + st.cell_count[c]] = i
@@ -308,12 +311,12 @@ def _make_rebuild(spec: Spec, st: State, cell_of: Callable, permute: Callable,
         if ti.static(sort):
             permute(may_sort and st.rebuilds[None] % SORT_EVERY == 0)
         k = 0
-        for i in range(n):
+        for i in range(live()):
             st.nb_start[i] = k
             k += partners(i, k, True, st.nb_list, capacity, True)
             if ti.static(has_near):
                 st.near_drum[i] = near_drum(i)
-        st.nb_start[n] = ti.min(k, capacity)
+        st.nb_start[live()] = ti.min(k, capacity)
         if ti.static(grows):
             if k > capacity:
                 st.fault_value[None] = ti.cast(k, ti.f64)  # the length it needed (sizing.py)

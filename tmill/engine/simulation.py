@@ -67,8 +67,16 @@ class Simulation:
 
         self.scene = scene
         self._arch, self._track = arch, track_dissipation
+        from tmill.engine.grains import GrainTable
+
+        #: The grains held, sorted by id (they change only where grains break).
+        self.grains = GrainTable.of_scene(scene)
         eng = scene.engine
         self._sizing = ListSizing.of(scene.n, eng.list_sizing, eng.list_headroom)
+        if scene.breakage is not None:
+            # Grains that break take the packing bound over all their slots (spec.py): a list
+            # measured on the grains of one moment would not hold those of the next.
+            self._sizing = ListSizing(measured=False, headroom=eng.list_headroom)
         if list_capacity is None and self._sizing.measured:
             list_capacity = self._sizing.capacity(
                 list_pairs(scene.position, scene.radius, scene.skin), scene.n)
@@ -85,10 +93,38 @@ class Simulation:
         q[0, :, :2] = scene.position
         q[1, :, :2] = scene.velocity * scene.dt
         q[1, :, 2] = scene.spin * scene.dt
-        self._st.q.from_numpy(q)
+        self._st.q.from_numpy(self._pad(q, axis=1))
         self._k.rebuild()
         self._k.initialise(self.scene.schedule.omega_at(0))
         self._check_fault()
+        #: Grains that break (engine/breaking.py): its check runs before the other operations.
+        self.breaker = None
+        if scene.breakage is not None:
+            from tmill.engine.breaking import Breaker
+
+            self.breaker = Breaker(self)
+            self.operations.append(self.breaker.operation())
+
+    def replace_grains(self, new: Any) -> None:
+        """Continue with other grains (``regrain.GrainState``: grains that broke)."""
+        from tmill.engine.regrain import load
+
+        load(self, new)
+
+    @property
+    def n(self) -> int:
+        """Grains held now (the scene's count unless grains break)."""
+        return len(self.grains)
+
+    def _pad(self, a: np.ndarray, axis: int = 0) -> np.ndarray:
+        """``a`` with its grain axis padded with zeros to the engine's slots (a no-op unless
+        grains break: the engine then holds a capacity of slots)."""
+        extra = self.spec.n - a.shape[axis]
+        if extra == 0:
+            return a
+        widths = [(0, 0)] * a.ndim
+        widths[axis] = (0, extra)
+        return np.pad(a, widths)
 
     def _build_engine(self, list_capacity: int | None) -> None:
         """Fields and kernels for the scene with ``list_capacity`` list slots (None: the packing
@@ -101,7 +137,8 @@ class Simulation:
         self.spec = make_spec(scene, track_dissipation=self._track, arch=self._arch,
                               nb_capacity=list_capacity)
         self._st = State(self.spec)
-        self._st.load_grains(scene.radius, scene.mass, scene.inertia, scene.species_id)
+        g = self.grains
+        self._st.load_grains(g.radius, g.mass, g.inertia, g.species)
         self._k = Kernels(self.spec, self._st)
         if self.spec.parallel:
             from tmill.engine.parallel import ParallelKernels
@@ -132,10 +169,10 @@ class Simulation:
         scene's insertion that sized the list)."""
         from tmill.engine.sizing import GROW_FILL, list_pairs
 
-        pairs = list_pairs(x_ref, self.scene.radius, self.scene.skin)
+        pairs = list_pairs(x_ref, self.grains.radius, self.scene.skin)
         if pairs > GROW_FILL * self.spec.nb_capacity:
             self._destroy_engine()
-            self._build_engine(self._sizing.regrown(pairs, self.scene.n))
+            self._build_engine(self._sizing.regrown(pairs, self.n))
 
     # -- schedule ----------------------------------------------------------------------------
     @property
@@ -180,7 +217,7 @@ class Simulation:
                 continue  # the call is run again from the snapshot, with a larger list
             self.step += done
             if self._events is not None:
-                self._events.drain()
+                self._drain_events()
             self._check_fault()
             for op in self.operations:
                 if op.trigger.fires(self.step):
@@ -197,9 +234,9 @@ class Simulation:
         it not fit (None while the list fills less than SNAPSHOT_FILL)."""
         from tmill.engine.sizing import GROW_FILL, SNAPSHOT_FILL
 
-        length, capacity = int(self._st.nb_start[self.scene.n]), self.spec.nb_capacity
+        length, capacity = int(self._st.nb_start[self.n]), self.spec.nb_capacity
         if length > GROW_FILL * capacity:
-            self._rebuild_engine(self._sizing.regrown(length, self.scene.n), self.checkpoint())
+            self._rebuild_engine(self._sizing.regrown(length, self.n), self.checkpoint())
             capacity = self.spec.nb_capacity
         return self.checkpoint() if length > SNAPSHOT_FILL * capacity else None
 
@@ -212,7 +249,7 @@ class Simulation:
         if int(st.fault[None]) != FAULT_CAPACITY:
             return False
         needed = int(st.fault_value[None])
-        self._rebuild_engine(self._sizing.regrown(needed, self.scene.n), snapshot)
+        self._rebuild_engine(self._sizing.regrown(needed, self.n), snapshot)
         return True
 
     def _check_fault(self) -> None:
@@ -223,8 +260,8 @@ class Simulation:
         if code == 0:
             return
         step, grain = int(st.fault_step[None]), int(st.fault_grain[None])
-        if 0 <= grain < self.scene.n:
-            grain = int(self._slots()[grain])
+        if 0 <= grain < self.n:
+            grain = int(self.grains.ids[self._slots()[grain]])
         dt = self.scene.dt
         if code == FAULT_CAPACITY:
             raise SimulationError(
@@ -245,11 +282,14 @@ class Simulation:
     # The kernels keep grains in slots that the spatial sort permutes; everything returned
     # here is in the scene's grain order (slot k holds grain ``_slots()[k]``).
     def _slots(self) -> np.ndarray:
-        return self._st.ident.to_numpy()
+        return self._st.ident.to_numpy()[: self.n]
 
     def _in_scene_order(self, a: np.ndarray, axis: int = 0) -> np.ndarray:
-        out = np.empty_like(a)
+        """``a`` (a field's copy, one entry per slot along ``axis``) in table order."""
         index: list[Any] = [slice(None)] * a.ndim
+        index[axis] = slice(0, self.n)
+        a = a[tuple(index)]
+        out = np.empty_like(a)
         index[axis] = self._slots()
         out[tuple(index)] = a
         return out
@@ -261,14 +301,15 @@ class Simulation:
         q = self._in_scene_order(self._st.q.to_numpy(), axis=1)
         self._measure()
         inv_dt = 1.0 / self.scene.dt
+        g = self.grains
         return {
             "position": q[0, :, :2].copy(),
             "velocity": q[1, :, :2] * inv_dt,
             "angle": q[0, :, 2].copy(),
             "omega": q[1, :, 2] * inv_dt,
-            "radius": self.scene.radius.copy(),
-            "mass": self.scene.mass.copy(),
-            "inertia": self.scene.inertia.copy(),
+            "radius": g.radius.copy(),
+            "mass": g.mass.copy(),
+            "inertia": g.inertia.copy(),
             "pressure": self._in_scene_order(self._st.pressure.to_numpy()),
         }
 
@@ -279,10 +320,10 @@ class Simulation:
 
     def neighbour_pairs(self) -> np.ndarray:
         """(L, 2) pairs (i < j) currently in the Verlet list, for tests against brute force."""
-        start = self._st.nb_start.to_numpy()
+        start = self._st.nb_start.to_numpy()[: self.n + 1]
         slots = self._slots()
         nb = slots[self._st.nb_list.to_numpy()[: start[-1]]]
-        i = slots[np.repeat(np.arange(self.scene.n), np.diff(start))]
+        i = slots[np.repeat(np.arange(self.n), np.diff(start))]
         return np.stack([np.minimum(i, nb), np.maximum(i, nb)], axis=1)
 
     def springs(self) -> tuple[dict[tuple[int, int], np.ndarray], np.ndarray]:
@@ -293,10 +334,10 @@ class Simulation:
         if not self.spec.history:
             raise ValueError("the scene's contact model keeps no springs")
         st = self._st
-        start = st.nb_start.to_numpy()
+        start = st.nb_start.to_numpy()[: self.n + 1]
         slots = self._slots()
         hist = st.nb_hist.to_numpy()[: start[-1]]
-        owner = slots[np.repeat(np.arange(self.scene.n), np.diff(start))]
+        owner = slots[np.repeat(np.arange(self.n), np.diff(start))]
         partner = slots[st.nb_list.to_numpy()[: start[-1]]]
         pairs = {}
         for a, b, h in zip(owner, partner, hist, strict=True):
@@ -337,18 +378,32 @@ class Simulation:
         st = self._st
         steps = int(st.torque_steps[None])
         torque = float(st.torque_sum[None]) / steps if steps else 0.0
+        events = self._events is not None and self.scene.output.collisions
+        broken = self.breaker.take() if self.breaker is not None else None
         return Frame(
-            step=self.step, time=self.time, position=s["position"], radius=s["radius"],
+            step=self.step, time=self.time, position=s["position"],
+            radius=self.grains.radius.copy(),
             pressure=s["pressure"], contacts=c, velocity=s["velocity"], angle=s["angle"],
             omega=s["omega"], mass=s["mass"], inertia=s["inertia"],
             drum_diameter=self.scene.mill.diameter if self.scene.mill else None,
             drum_omega=self.drum_omega,
             wall_torque=torque,
-            collisions=self.take_collisions() if self._events is not None else None,
-            dissipated=self.dissipated if self._events is not None else None,
-            open_dissipation=self._events.open_energy() if self._events is not None else None,
+            collisions=self.take_collisions() if events else None,
+            dissipated=self.dissipated if events else None,
+            open_dissipation=self._events.open_energy() if events else None,
             wear=st.wear.to_numpy() if self.spec.wear_bins else None,
+            ids=self.grains.ids.copy() if broken is not None else None,
+            breakages=broken,
+            fines_mass=self.breaker.fines_mass if self.breaker is not None else None,
         )
+
+    def _drain_events(self) -> None:
+        """Move the engine's ended contacts to the host after a kernel call: to the frames'
+        record (by stable id where grains break) and to the impact criterion."""
+        ids = self.grains.ids if self.breaker is not None else None
+        batch = self._events.drain(ids=ids, keep=self.scene.output.collisions)
+        if batch is not None and self.breaker is not None:
+            self.breaker.observe(batch)
 
     def take_collisions(self) -> Collisions:
         """The contacts that ended since the last call (``output.collisions``), sorted by end
@@ -416,7 +471,7 @@ class Simulation:
             "digest": scene_digest(self.scene),
             **{f"acc_{k}": v for k, v in st.accumulators().items()},
         }
-        length = int(st.nb_start[self.scene.n])
+        length = int(st.nb_start[self.n])
         if self.spec.history:
             # By slot, as the restored list is slot for slot this one.
             ckpt["springs_list"] = st.nb_hist.to_numpy()[:length]
@@ -429,6 +484,9 @@ class Simulation:
                          for name, _ in Collisions.FIELDS})
         if self.spec.wear_bins:
             ckpt["wear"] = st.wear.to_numpy()
+        if self.breaker is not None:
+            ckpt.update(self.grains.to_checkpoint())
+            ckpt.update(self.breaker.to_checkpoint())
         return ckpt
 
     def restore(self, ckpt: dict[str, Any]) -> None:
@@ -437,22 +495,27 @@ class Simulation:
         if "x_prev" not in ckpt or "slots" not in ckpt:
             raise SimulationError("checkpoint was written by an older tmill; run again without "
                                   "--resume", 0, -1, 0.0)
+        if self.breaker is not None:
+            from tmill.engine.grains import GrainTable
+
+            self.grains = GrainTable.from_checkpoint(ckpt)
+            self.breaker.from_checkpoint(ckpt)
         if self._sizing.measured:
             self._fit_list(np.asarray(ckpt["x_ref"]))
         st = self._st
         slots = np.asarray(ckpt["slots"], dtype=np.int32)
-        sc = self.scene
-        st.load_grains(sc.radius, sc.mass, sc.inertia, sc.species_id, ident=slots)
+        g = self.grains
+        st.load_grains(g.radius, g.mass, g.inertia, g.species, ident=slots)
         q = np.array(ckpt["q"], dtype=np.float64)
         # The Verlet list is a deterministic function of the slot order and the positions it
         # was built from: rebuild it from x_ref, keeping the checkpoint's slots, so the force
         # summation order matches the interrupted run.
         q_build = q[:, slots]
         q_build[0, :, :2] = np.asarray(ckpt["x_ref"])[slots]
-        st.x_prev.from_numpy(np.array(ckpt["x_prev"], dtype=np.float64)[slots])
-        st.q.from_numpy(q_build)
+        st.x_prev.from_numpy(self._pad(np.array(ckpt["x_prev"], dtype=np.float64)[slots]))
+        st.q.from_numpy(self._pad(q_build, axis=1))
         self._k.rebuild(keep_slots=True)
-        st.q.from_numpy(q[:, slots])
+        st.q.from_numpy(self._pad(q[:, slots], axis=1))
         if self.spec.history:
             if "springs_list" not in ckpt:
                 raise SimulationError("checkpoint has no contact springs (written for another "

@@ -74,6 +74,9 @@ class Spec:
     settle_steps: int = 0  # the drum angle is Ω dt (step − settle) (Schedule.drum_angle)
     # Sliding work per shell sector and lifter face (wear.py): sectors, 0 without.
     wear_sectors: int = 0
+    # Grains that break (``[breakage]``): ``n`` is then the slots' capacity and the kernels
+    # loop over the live count ``State.n_live``.
+    variable: bool = False
 
     @property
     def has_drum(self) -> bool:
@@ -164,8 +167,15 @@ def use_parallel(scene: Scene, arch: str) -> bool:
     """``engine.parallel``: on, off, or auto (GPUs always: a serial kernel would run on one GPU
     thread; CPUs from ``engine.parallel_min_n`` grains, where the threads beat the extra
     memory traffic of the parallel step, measured in docs/model.md). Scenes that record
-    collisions take the serial step."""
+    collisions or wear, or whose grains break, take the serial step."""
     eng = scene.engine
+    if scene.breakage is not None:
+        # The grain table changes between kernel calls; only the serial step follows it.
+        if eng.parallel == "on":
+            raise SceneError("engine.parallel", "grains that break ([breakage]) are stepped "
+                             "by the serial step only; set engine.parallel = \"auto\" or "
+                             "\"off\"")
+        return False
     for key in ("collisions", "wear"):
         if getattr(scene.output, key):
             # Events and wear are summed in grain order by the serial step only.
@@ -206,9 +216,11 @@ def make_spec(scene: Scene, track_dissipation: bool = False, arch: str = "cpu",
         ncx, ncy = max(1, int(span[0] / cell) + 1), max(1, int(span[1] / cell) + 1)
     guard = scene.engine.guard_overlap
     materials, coeffs, tangential = _materials(scene)
-    collisions = scene.output.collisions
+    broken = _breakage(scene)
+    # The impact criterion reads the contacts' records whether or not the run file keeps them.
+    collisions = scene.output.collisions or broken.get("impacts", False)
     return Spec(
-        n=scene.n,
+        n=broken.get("capacity", scene.n),
         contact_law=c.model,
         scheme=integ.scheme,
         dt=scene.dt,
@@ -230,7 +242,7 @@ def make_spec(scene: Scene, track_dissipation: bool = False, arch: str = "cpu",
         ncx=ncx,
         ncy=ncy,
         nb_capacity=(nb_capacity if nb_capacity is not None
-                     else neighbour_capacity(scene.radius, skin, guard)),
+                     else neighbour_capacity(broken.get("radii", scene.radius), skin, guard)),
         guard_overlap=guard,
         spatial_sort=scene.engine.spatial_sort,
         parallel=("strips" if arch == "cpu" else "pairs") if use_parallel(scene, arch) else "",
@@ -242,9 +254,28 @@ def make_spec(scene: Scene, track_dissipation: bool = False, arch: str = "cpu",
         list_grows=nb_capacity is not None,
         settle_steps=scene.schedule.settle_steps,
         wear_sectors=scene.output.wear_sectors if scene.output.wear and scene.has_drum else 0,
+        variable="capacity" in broken,
         **_lifters(scene),
         **_liner(scene),
     )
+
+
+def capacity_of(scene: Scene) -> int:
+    """Grain slots of a scene whose grains break: ``breakage.capacity`` × the initial count."""
+    return int(math.ceil(scene.breakage.capacity * scene.n))
+
+
+def _breakage(scene: Scene) -> dict:
+    """What ``[breakage]`` changes in the Spec: the slots' capacity, the radii the list's
+    packing bound is taken over (the grains, the other slots at ``min_radius``) and whether
+    impacts are recorded."""
+    b = scene.breakage
+    if b is None:
+        return {}
+    cap = capacity_of(scene)
+    # Pieces below min_radius leave as fines: no grain is smaller.
+    radii = np.concatenate([scene.radius, np.full(cap - scene.n, b.min_radius)])
+    return {"capacity": cap, "radii": radii, "impacts": b.model == "energy"}
 
 
 def _liner(scene: Scene) -> dict:

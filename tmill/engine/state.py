@@ -48,7 +48,7 @@ class State:
         # and accumulators come first, then what every step touches (per-grain state, the
         # Verlet list), then what list builds and frames touch, the capacity arrays last: a
         # memory-system effect, measured rather than derived (docs/model.md, field layout).
-        self._place_scalars(fb)
+        self._place_scalars(fb, spec.variable)
         # Grain-major: a grain's Nordsieck values are contiguous (the pair loop reads a
         # partner's position and velocity together).
         self.q = ti.Vector.field(3, f64)
@@ -134,8 +134,12 @@ class State:
             self.overlap_first[None] = n  # n: no fault
             self.nan_first[None] = n
 
-    def _place_scalars(self, fb: ti.FieldsBuilder) -> None:
-        """Counters, accumulators and the fault record (0-d fields)."""
+    def _place_scalars(self, fb: ti.FieldsBuilder, variable: bool) -> None:
+        """Counters, accumulators and the fault record (0-d fields); where grains break, the
+        live count (grains in slots 0 … n_live − 1, the rest are free)."""
+        if variable:
+            self.n_live = ti.field(ti.i32)
+            fb.place(self.n_live)
         f64, i32, i64 = ti.f64, ti.i32, ti.i64
         self.n_contacts = ti.field(i32)
         self.steps_done = ti.field(i32)
@@ -225,15 +229,27 @@ class State:
                     species: np.ndarray, ident: np.ndarray | None = None) -> None:
         """Per-grain constants in the scene's order (arrays of shape (N,): radius cm, mass g,
         moment of inertia g cm², species index), placed so that slot k holds grain
-        ``ident[k]`` (default: slot k holds grain k)."""
+        ``ident[k]`` (default: slot k holds grain k). With a variable grain count N may be
+        below the capacity: the free slots get inert values and ``n_live`` = N."""
         ident = np.arange(len(radius), dtype=np.int32) if ident is None else ident
+        size = self.radius.shape[0]
+
+        def slots(a: np.ndarray, dtype, fill: float) -> np.ndarray:
+            out = np.full(size, fill, dtype=dtype)
+            out[: len(ident)] = a[ident]
+            return out
+
         if hasattr(self, "species"):
-            self.species.from_numpy(np.ascontiguousarray(species[ident], dtype=np.int32))
-        self.radius.from_numpy(radius[ident].astype(np.float64))
-        self.mass.from_numpy(mass[ident].astype(np.float64))
-        self.inv_mass.from_numpy(1.0 / mass[ident])
-        self.inv_inertia.from_numpy(1.0 / inertia[ident])
-        self.ident.from_numpy(np.ascontiguousarray(ident, dtype=np.int32))
+            self.species.from_numpy(slots(species, np.int32, 0))
+        self.radius.from_numpy(slots(radius, np.float64, 0.0))
+        self.mass.from_numpy(slots(mass, np.float64, 1.0))
+        self.inv_mass.from_numpy(slots(1.0 / mass, np.float64, 0.0))
+        self.inv_inertia.from_numpy(slots(1.0 / inertia, np.float64, 0.0))
+        ident_slots = np.zeros(size, dtype=np.int32)
+        ident_slots[: len(ident)] = ident
+        self.ident.from_numpy(ident_slots)
+        if hasattr(self, "n_live"):
+            self.n_live[None] = len(ident)
 
     def nbytes(self) -> int:
         """Bytes of all fields (their dense payload; Taichi adds little besides)."""
@@ -243,6 +259,21 @@ class State:
         if self._tree is not None:
             self._tree.destroy()
             self._tree = None
+
+
+def live_count(spec: Spec, st: State):
+    """A Taichi function giving the grains the kernels loop over: ``spec.n``, a constant, or
+    the live count of a scene whose grains break (``State.n_live``)."""
+    n = spec.n
+    if spec.variable:
+        @ti.func
+        def live():
+            return st.n_live[None]
+    else:
+        @ti.func
+        def live():
+            return n
+    return live
 
 
 def _place(fb: ti.FieldsBuilder, field, shape):

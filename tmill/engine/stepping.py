@@ -12,7 +12,7 @@ from tmill.engine.access import GrainAccess
 from tmill.engine.integrators import Integrator
 from tmill.engine.neighbours import Neighbours
 from tmill.engine.spec import Spec
-from tmill.engine.state import FAULT_NAN, State
+from tmill.engine.state import FAULT_NAN, State, live_count
 
 
 @dataclass(frozen=True)
@@ -34,7 +34,8 @@ class Stepping:
 
 def make_stepping(spec: Spec, st: State, access: GrainAccess, integ: Integrator,
                   nb: Neighbours) -> Stepping:
-    n, gravity, crossings = spec.n, spec.gravity, spec.crossing_correction
+    gravity, crossings = spec.gravity, spec.crossing_correction
+    live = live_count(spec, st)
     dt, track = spec.dt, spec.track_dissipation
     q = st.q
 
@@ -77,7 +78,7 @@ def make_stepping(spec: Spec, st: State, access: GrainAccess, integ: Integrator,
     @ti.func
     def predict_all():
         maxd2 = 0.0
-        for i in range(n):
+        for i in range(live()):
             integ.predict(i)
             maxd2 = ti.max(maxd2, nb.displacement2(i))
         return maxd2
@@ -90,13 +91,14 @@ def make_stepping(spec: Spec, st: State, access: GrainAccess, integ: Integrator,
         since the list build (of the predicted positions). ``then_predict`` is a run-time
         flag: a template would compile the loop twice, and compiling is start-up time."""
         maxd2 = 0.0
-        for i in range(n):
+        for i in range(live()):
             if ti.static(crossings):
                 st.x_prev[i] = access.pos(i)  # where this step's forces were evaluated
             d2 = correct_and_test(i, acceleration(i), then_predict)
             if not d2 < ti.math.inf:
                 access.record_fault(FAULT_NAN, step, i, 0.0)
             maxd2 = ti.max(maxd2, d2)
+
         return maxd2
 
     @ti.func

@@ -10,7 +10,8 @@ One GSD frame per run frame, in the ``hoomd`` schema. GSD has no units; these ar
   (typeid 1) when the pair is a force-chain bond; a chain bond that is not a recorded contact is
   added as a ``"chain"`` bond with NaN forces. Wall contacts are not bonds;
 - ``log/particles/``: ``radius`` cm, ``pressure`` dyn, ``chain_label`` (−1 = none; only when
-  labels are given), ``angle`` rad and ``omega`` rad/s (when recorded);
+  labels are given), ``angle`` rad and ``omega`` rad/s (when recorded), ``id`` (int64, each
+  grain's stable id; only for a run with breakage, whose frames carry their own N);
 - ``log/bonds/``: ``fn``, ``ft`` dyn (normal and tangential contact force);
 - ``log/``: ``time`` s, ``drum_omega`` rad/s.
 
@@ -58,7 +59,8 @@ def box_of(position: np.ndarray | Sequence[np.ndarray], radius: np.ndarray,
            drum_diameter: float | None) -> tuple[float, float]:
     """The 2D box (Lx, Ly) in cm, centred on the origin: the drum's diameter, or (without a drum)
     twice the largest |x| + R and |y| + R of ``position`` ((F,) N, 2) cm (one frame or several),
-    ``radius`` (N,) cm, plus a margin of one diameter."""
+    ``radius`` (N,) cm, plus a margin of one diameter. Frames of different N (a run with
+    breakage): pass their positions and radii concatenated, (M, 2) and (M,)."""
     if drum_diameter:
         return float(drum_diameter), float(drum_diameter)
     pos = np.asarray(position, dtype=np.float64)
@@ -146,6 +148,8 @@ def gsd_frame(frame: Frame, labels: np.ndarray | None, chain_bonds: np.ndarray |
         value = getattr(frame, name)
         if value is not None:
             log[f"particles/{name}"] = np.asarray(value, dtype=np.float64)
+    if frame.ids is not None:  # grains break: OVITO follows them by this identifier
+        log["particles/id"] = np.asarray(frame.ids, dtype=np.int64)
     g.log = log
     return g
 

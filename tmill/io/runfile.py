@@ -4,26 +4,27 @@ Writing appends one frame at a time: every dataset of the frame grows by its row
 written with the shared ``step`` dataset (fill value -1) last, and the file is flushed once. A
 frame that fails half-way is cut off again before anything else is written, so every flushed
 state has ``step``, ``time`` and every ``value`` of equal length. Frame ``k`` is committed once
-``step`` holds a non-negative entry ``k``; ``RunFile`` also ignores rows past the shortest
-dataset, as files of earlier versions may have them. Needs h5py and numpy only (no Taichi).
+``step`` holds a non-negative entry ``k``; ``RunFile`` (tmill.io.reader, re-exported here) also
+ignores rows past the shortest dataset, as files of earlier versions may have them. A run with
+breakage is written in the variable-N layout of tmill.io.variable. Needs h5py and numpy only (no
+Taichi).
 """
 
 from __future__ import annotations
 
 import contextlib
-import json
 import os
 import resource
-from collections.abc import Iterator
 from pathlib import Path
 
 import h5py
 import numpy as np
 
 from tmill import __version__
-from tmill.errors import OutputError, RunFileError, SceneError
-from tmill.frame import Collisions, Contacts, Frame
+from tmill.errors import OutputError, RunFileError
+from tmill.frame import Collisions, Frame
 from tmill.io import collisions as events_io
+from tmill.io import variable as var_io
 from tmill.io.h5md import (
     CONTACT_FIELDS,
     GRAIN_SERIES,
@@ -33,9 +34,12 @@ from tmill.io.h5md import (
     SPECIES,
     conform,
 )
-from tmill.io.parameters import FORMAT_NAME, RunMeta, write_parameters
+from tmill.io.parameters import RunMeta, write_parameters
 from tmill.io.parameters import scene_json as scene_json  # re-exported: callers import it here
-from tmill.scene import SceneConfig, resolve
+from tmill.io.reader import RunFile as RunFile  # re-exported: callers import it here
+
+__all__ = ["FRAME_CHUNK", "GRAINS", "OBSERVABLES", "RunFile", "RunMeta", "RunWriter",
+           "check_writable", "scene_json"]
 
 #: Frames per chunk of the per-frame scalar datasets.
 FRAME_CHUNK = 256
@@ -58,7 +62,10 @@ class RunWriter:
     ``quantities`` names the per-grain series to record (``position`` and ``pressure`` always);
     ``contacts`` says whether to record the contact list. ``static`` holds time-independent grain
     arrays ``radius``, ``mass``, ``inertia`` (N,) and, for scenes with species, ``species`` (N,)
-    int. Use as a context manager or call :meth:`close`.
+    int. ``variable``: a run with breakage, whose grains change between frames (the layout of
+    tmill.io.variable): ``static`` then holds the initial grains, ids 0..N−1, and every frame
+    its ``ids``, ``breakages`` and ``fines_mass``. Use as a context manager or call
+    :meth:`close`.
     """
 
     def __init__(
@@ -72,6 +79,7 @@ class RunWriter:
         versions: dict[str, str] | None = None,
         collisions: bool = False,
         wear_bins: int = 0,
+        variable: bool = False,
     ) -> None:
         self.path = Path(path)
         check_writable(self.path, overwrite)
@@ -93,12 +101,16 @@ class RunWriter:
         versions = versions or {}
         write_parameters(self._f, meta, versions)
         grains = self._f.create_group(GRAINS)
-        for name in GRAIN_STATIC:
-            grains.create_dataset(name, data=np.asarray(static[name], dtype=np.float64))
-        if SPECIES in static:
-            grains.create_dataset(SPECIES, data=np.asarray(static[SPECIES], dtype=np.int32))
+        if variable:
+            var_io.create_tables(grains, static)
+        else:
+            for name in GRAIN_STATIC:
+                grains.create_dataset(name, data=np.asarray(static[name], dtype=np.float64))
+            if SPECIES in static:
+                grains.create_dataset(SPECIES, data=np.asarray(static[SPECIES], dtype=np.int32))
         self._frames = 0
-        self._create_series(grains, n)
+        self._create_series(grains, n, variable)
+        self._grains = var_io.VariableGrains.create(self._f, n, FRAME_CHUNK) if variable else None
         self._contacts: dict[str, h5py.Dataset] = {}
         if contacts:
             self._create_contacts(n)
@@ -108,7 +120,7 @@ class RunWriter:
         conform(self._f, versions.get("tmill", __version__))
         self._f.flush()
 
-    def _create_series(self, grains: h5py.Group, n: int) -> None:
+    def _create_series(self, grains: h5py.Group, n: int, variable: bool = False) -> None:
         """The shared step/time pair, hard-linked into every time-series group (H5MD allows
         this; ``step`` is written last in each append, so it is the commit marker), the
         per-grain series and the observables. Their units are set by :func:`conform`."""
@@ -123,8 +135,11 @@ class RunWriter:
         for name in self.quantities:
             tail, dtype, _ = GRAIN_SERIES[name]
             g = grains.create_group(name)
-            ds = g.create_dataset("value", shape=(0, n, *tail), maxshape=(None, n, *tail),
-                                  dtype=dtype, chunks=(1, n, *tail))
+            if variable:
+                ds = var_io.create_wide(g, n, tail, dtype, np.nan)
+            else:
+                ds = g.create_dataset("value", shape=(0, n, *tail), maxshape=(None, n, *tail),
+                                      dtype=dtype, chunks=(1, n, *tail))
             g["step"] = self._step
             g["time"] = self._time
             self._series[name] = ds
@@ -189,6 +204,7 @@ class RunWriter:
             self._offset = f["contacts/offset"]
         self._events = events_io.CollisionSeries.of(f)
         self._wear = f["/wear/sliding/value"] if "wear" in f else None
+        self._grains = var_io.VariableGrains.of(f)
         self._truncate(frames)
         self._frames = frames
         conform(f, __version__)
@@ -204,11 +220,15 @@ class RunWriter:
     def _per_frame(self) -> tuple[h5py.Dataset, ...]:
         """The datasets with one row per frame (``step`` and ``time`` once: they are shared)."""
         wear = () if self._wear is None else (self._wear,)
-        return (*self._series.values(), *self._obs.values(), *wear, self._time, self._step)
+        grains = () if self._grains is None else self._grains.per_frame()
+        return (*self._series.values(), *grains, *self._obs.values(), *wear, self._time,
+                self._step)
 
-    def _resize(self, frames: int, rows: int, event_rows: int = 0) -> None:
+    def _resize(self, frames: int, rows: int, event_rows: int = 0,
+                extent: var_io.Extent | None = None) -> None:
         """Every dataset to ``frames`` frames, the contact lists to ``rows`` rows and the
-        events to ``event_rows``; datasets already at that length are not touched."""
+        events to ``event_rows``, a variable run's widths, id tables and breakage rows to
+        ``extent``; datasets already at that length are not touched."""
         sized = [(ds, frames) for ds in self._per_frame()]
         if self.contacts:
             sized += [(self._offset, frames + 1)]
@@ -218,12 +238,15 @@ class RunWriter:
         for ds, length in sized:
             if ds.shape[0] != length:
                 ds.resize(length, axis=0)
+        if self._grains is not None and extent is not None:
+            self._grains.fit(frames, extent)
 
     def _truncate(self, frames: int) -> None:
         """Cut every dataset back to ``frames`` committed frames."""
         rows = int(self._offset[frames]) if self.contacts else 0
         events = self._events.rows_at(frames) if self._events is not None else 0
-        self._resize(frames, rows, events)
+        extent = self._grains.extent(frames) if self._grains is not None else None
+        self._resize(frames, rows, events, extent)
 
     def _room(self) -> float:
         """Bytes the file may still grow by: free disk space, and the process's file-size limit."""
@@ -245,10 +268,18 @@ class RunWriter:
             grow.append((self._offset, 1))
         if self._events is not None:
             grow += self._events.growth(len(frame.collisions or ()))
+        wide: dict[str, int] = {}
+        if self._grains is not None:
+            # A variable run's rows are written whole: ⌈W / chunk width⌉ chunks each.
+            width = self._grains.next_extent(k, frame).width
+            wide = {ds.name: width for ds in self._grains.widened()}
+            grow += self._grains.growth(k, frame)
         need = 32 << 10
         for ds, rows in grow:
             c0 = ds.chunks[0]
             new_chunks = -(-(ds.shape[0] + rows) // c0) - -(-ds.shape[0] // c0)
+            if wide and ds.name in wide:
+                new_chunks *= -(-wide[ds.name] // ds.chunks[1])
             need += new_chunks * int(np.prod(ds.chunks)) * ds.dtype.itemsize
         room = self._room()
         if room < need:
@@ -258,7 +289,9 @@ class RunWriter:
             )
 
     def append(self, frame: Frame, observables: dict[str, float]) -> None:
-        """Write one frame and flush. ``observables`` has a value for each name in OBSERVABLES.
+        """Write one frame and flush. ``observables`` has a value for each name in OBSERVABLES
+        (a variable run's ``n_grains`` and ``fines_mass`` come from the frame itself, which must
+        carry ``ids``, strictly ascending: ValueError before anything is written otherwise).
 
         Raises OutputError, before writing anything, when the frame might not fit on the disk.
         A frame that fails part-way (any exception) is cut off again, so the file keeps equal
@@ -278,6 +311,8 @@ class RunWriter:
                     "intact (disk full or file size limit?)"
                 ) from None
             raise
+        if self._grains is not None:
+            self._grains.commit(k + 1, self._grains.next_extent(k, frame))
         self._frames = k + 1
 
     def _write(self, frame: Frame, observables: dict[str, float], k: int) -> None:
@@ -286,9 +321,13 @@ class RunWriter:
         end = start + (len(frame.contacts) if self.contacts else 0)
         events = Collisions.empty() if frame.collisions is None else frame.collisions
         event_end = (self._events.rows_at(k) + len(events)) if self._events is not None else 0
-        self._resize(k + 1, end, event_end)
-        for name, ds in self._series.items():
-            ds[k] = getattr(frame, name)
+        extent = None if self._grains is None else self._grains.next_extent(k, frame)
+        self._resize(k + 1, end, event_end, extent)
+        if self._grains is not None:
+            self._grains.write(k, frame, extent)  # its series, ids, id tables and events
+        else:
+            for name, ds in self._series.items():
+                ds[k] = getattr(frame, name)
         for name, ds in self._obs.items():
             ds[k] = observables.get(name, np.nan)
         if self._wear is not None:
@@ -324,217 +363,3 @@ class RunWriter:
 
     def __exit__(self, exc_type, exc, tb) -> None:
         self.close("complete" if exc_type is None else "interrupted")
-
-
-def _why(exc: BaseException) -> str:
-    text = " ".join(str(exc).split()) or type(exc).__name__
-    return text[:120]
-
-
-class RunFile:
-    """Read access to a run file (possibly truncated by a killed run), of this version or an
-    earlier one (same paths; earlier files lack the H5MD box and units module).
-
-    ``n_frames`` counts committed frames; ``truncated`` is True when the writer did not finish
-    (status other than ``complete``) — the frames present are still consistent.
-    """
-
-    def __init__(self, path: str | os.PathLike) -> None:
-        self.path = Path(path)
-        if not self.path.exists():
-            raise RunFileError(f"{self.path}: no such file")
-        try:
-            # No HDF5 file lock: a run still being written can be read; its committed frames
-            # are consistent by the write order (see the module docstring).
-            self._f = h5py.File(self.path, "r", locking=False)
-        except OSError:
-            raise RunFileError(
-                f"{self.path}: not an HDF5 file (or damaged beyond reading)"
-            ) from None
-        f = self._f
-        try:
-            params = f["parameters"].attrs
-            if params.get("format") != FORMAT_NAME:
-                raise KeyError
-            stored = json.loads(params["scene_json"])
-        except (KeyError, ValueError, TypeError, RuntimeError):
-            self._f.close()
-            raise RunFileError(
-                f"{self.path}: not a tmill run file (no /parameters format tag)"
-            ) from None
-        try:
-            #: The run's scene, typed as when it was loaded (its grains are in the datasets).
-            self.scene: SceneConfig = resolve(stored)
-        except SceneError as exc:
-            self._f.close()
-            raise RunFileError(f"{self.path}: its stored scene does not validate ({exc}); it "
-                               "was written by another version of tmill") from None
-        try:
-            self.meta = {k: (v.decode() if isinstance(v, bytes) else v)
-                         for k, v in params.items()}
-        except (KeyError, OSError, RuntimeError) as exc:
-            self._f.close()
-            raise RunFileError(f"{self.path}: damaged run file ({_why(exc)}); re-run it or use "
-                               "a complete copy") from None
-        self.status = str(self.meta.get("status", ""))
-        try:
-            self._index(f)
-        except (KeyError, OSError, ValueError, TypeError, RuntimeError) as exc:
-            self._f.close()
-            raise RunFileError(f"{self.path}: damaged or incomplete run file ({_why(exc)}); "
-                               "re-run it or use a complete copy") from None
-
-    def _index(self, f: h5py.File) -> None:
-        steps = f["/frames/step"][...]
-        committed = int(np.argmax(steps < 0)) if (steps < 0).any() else len(steps)
-        # Files of earlier versions may hold rows past the last committed frame (written before
-        # its step); the shortest dataset bounds what is complete.
-        lengths = [committed, f["/frames/time"].shape[0]]
-        grains = f[GRAINS]
-        self.quantities = tuple(q for q in GRAIN_SERIES if q in grains)
-        lengths += [grains[q]["value"].shape[0] for q in self.quantities]
-        obs = f.get("observables", {})
-        lengths += [obs[k]["value"].shape[0] for k in OBSERVABLES if k in obs]
-        self.has_contacts = "contacts" in f
-        if self.has_contacts:
-            off = f["contacts/offset"]
-            lengths.append(off.shape[0] - 1)
-            rows = min(f["contacts"][k].shape[0] for k in CONTACT_FIELDS)
-            # Frames whose contact rows were not all written are not committed.
-            valid = int(np.searchsorted(off[...], rows, side="right")) - 1
-            lengths.append(valid)
-        #: Whether the run recorded contact events (``output.collisions``).
-        self.has_wear = "wear" in f
-        self.has_collisions = events_io.GROUP in f
-        if self.has_collisions:
-            lengths.append(events_io.committed_frames(f))
-        self.n_frames = max(0, min(lengths))
-        self.truncated = self.status != "complete"
-        self.step = steps[: self.n_frames]
-        self.time = f["/frames/time"][: self.n_frames]
-        self.radius = grains["radius"][...]
-        self.mass = grains["mass"][...]
-        self.inertia = grains["inertia"][...]
-        #: (N,) int32 each grain's index into ``scene.species`` (zeros for one material).
-        self.species_id = (np.asarray(grains[SPECIES][...], dtype=np.int32) if SPECIES in grains
-                           else np.zeros(self.radius.shape[0], dtype=np.int32))
-        self.drum_diameter = None if self.scene.mill is None else self.scene.mill.diameter
-
-    def __len__(self) -> int:
-        return self.n_frames
-
-    @property
-    def n(self) -> int:
-        return int(self.radius.shape[0])
-
-    @property
-    def species_names(self) -> tuple[str, ...]:
-        """The species' names by index (:attr:`species_id`); () for a scene of one material."""
-        return tuple(s.name for s in self.scene.species)
-
-    @contextlib.contextmanager
-    def _reading(self, what: str):
-        """Damaged datasets (bad chunks, missing groups) become one-line RunFileErrors; h5py
-        reports some damage (a bad heap, a broken link table) as RuntimeError."""
-        try:
-            yield
-        except (KeyError, OSError, ValueError, RuntimeError) as exc:
-            raise RunFileError(f"{self.path}: cannot read {what} ({_why(exc)}); the file is "
-                               "damaged") from None
-
-    def series(self, name: str) -> np.ndarray:
-        """Per-grain series (F, N, ...) or observable (F,) by name, committed frames only."""
-        f = self._f
-        if name in GRAIN_SERIES:
-            if name not in self.quantities:
-                raise RunFileError(f"{self.path}: this run did not record '{name}' (see [output])")
-            with self._reading(name):
-                return f[GRAINS][name]["value"][: self.n_frames]
-        if name in OBSERVABLES:
-            with self._reading(name):
-                return f[f"/observables/{name}/value"][: self.n_frames]
-        raise KeyError(name)
-
-    def contacts(self, k: int) -> Contacts:
-        if not self.has_contacts:
-            raise RunFileError(f"{self.path}: this run did not record contacts (output.contacts)")
-        with self._reading(f"the contacts of frame {k}"):
-            c = self._f["contacts"]
-            a, b = int(c["offset"][k]), int(c["offset"][k + 1])
-            return Contacts(c["i"][a:b], c["j"][a:b], c["fn"][a:b], c["ft"][a:b])
-
-    def collisions(self, start: int = 0, stop: int | None = None) -> Collisions:
-        """The contact events of frames ``start`` … ``stop − 1``: those that ended after frame
-        ``start − 1`` (or after the measurement began, for ``start`` = 0) and by frame
-        ``stop − 1`` (docs/file-format.md)."""
-        self._need_collisions()
-        stop = self.n_frames if stop is None else min(stop, self.n_frames)
-        with self._reading("the collisions"):
-            return events_io.read_collisions(self._f, start, max(start, stop))
-
-    def dissipation(self) -> np.ndarray:
-        """(F, 4) erg: the energy ledger's normal and tangential dissipation since step 0 at
-        each frame, then what the contacts open at the frame had dissipated so far (normal,
-        tangential); recorded with the collisions."""
-        self._need_collisions()
-        with self._reading("the dissipation ledger"):
-            return events_io.read_dissipation(self._f, self.n_frames)
-
-    def wear(self) -> np.ndarray:
-        """(F, B) erg: the sliding work Σ|F_N||g_t|Δt per wear bin (the shell sectors, then
-        each lifter bar's edges) since the measurement began, at each frame."""
-        if not self.has_wear:
-            raise RunFileError(f"{self.path}: this run did not record wear (set output.wear = "
-                               "true in the scene and run it again)")
-        with self._reading("the wear record"):
-            return self._f["/wear/sliding/value"][: self.n_frames]
-
-    def _need_collisions(self) -> None:
-        if not self.has_collisions:
-            raise RunFileError(f"{self.path}: this run did not record collisions (set "
-                               "output.collisions = true in the scene and run it again)")
-
-    def frame(self, k: int) -> Frame:
-        if not -self.n_frames <= k < self.n_frames:
-            raise IndexError(f"frame {k} out of range (file has {self.n_frames})")
-        k %= self.n_frames
-        with self._reading(f"frame {k}"):
-            return self._frame(k)
-
-    def _frame(self, k: int) -> Frame:
-        g = self._f[GRAINS]
-
-        def get(q: str) -> np.ndarray | None:
-            return g[q]["value"][k] if q in self.quantities else None
-
-        return Frame(
-            step=int(self.step[k]),
-            time=float(self.time[k]),
-            position=g["position"]["value"][k],
-            radius=self.radius,
-            pressure=g["pressure"]["value"][k],
-            contacts=self.contacts(k) if self.has_contacts else Contacts.empty(),
-            velocity=get("velocity"),
-            angle=get("angle"),
-            omega=get("omega"),
-            mass=self.mass,
-            inertia=self.inertia,
-            drum_diameter=self.drum_diameter,
-            drum_omega=float(self._f["/observables/drum_omega/value"][k]),
-            wall_torque=float(self._f["/observables/wall_torque/value"][k]),
-            wear=self._f["/wear/sliding/value"][k] if self.has_wear else None,
-        )
-
-    def frames(self, start: int = 0, stop: int | None = None) -> Iterator[Frame]:
-        stop = self.n_frames if stop is None else min(stop, self.n_frames)
-        for k in range(start, stop):
-            yield self.frame(k)
-
-    def close(self) -> None:
-        self._f.close()
-
-    def __enter__(self) -> RunFile:
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()

@@ -6,6 +6,13 @@ with one polyvertex grid per **committed** frame. Every grid references the run'
 frame; ParaView pads z = 0), and point attributes ``radius`` (cm), ``pressure`` (dyn), ``omega``
 (rad/s, if recorded) and ``chain`` (force-chain label, −1 for no chain).
 
+A run with breakage (a varying number of grains) gets a grid of its own size per frame: frame
+k's topology has ``n_grains[k]`` points and its hyperslabs select the first ``n_grains[k]``
+columns of the padded series, and the point attribute ``id`` (each grain's stable id) comes
+from ``/particles/grains/id/value``. Its radii are stored by id in the run file, which XDMF
+cannot look up, so they are written per frame into a third sidecar ``x.grains.h5`` (dataset
+``/radius``, (F, W) float64 cm, NaN where a column is empty).
+
 Chain labels are not part of the run file: the caller computes them (``tmill xdmf`` uses
 :class:`tmill.analysis.chains.ForceChains` with the paper's rule) and passes them as
 :class:`ChainLabels`; they are stored in a second sidecar ``x.chains.h5`` (dataset
@@ -30,14 +37,16 @@ from typing import Any
 import h5py
 import numpy as np
 
-from tmill.errors import OutputError
+from tmill.errors import OutputError, RunFileError
 from tmill.io.runfile import GRAINS, RunFile
 
 POSITION = f"{GRAINS}/position/value"
 RADIUS = f"{GRAINS}/radius"
 PRESSURE = f"{GRAINS}/pressure/value"
 OMEGA = f"{GRAINS}/omega/value"
+ID = f"{GRAINS}/id/value"
 CHAIN = "/chain_label"
+FRAME_RADIUS = "/radius"
 
 
 def xdmf_path(run: str | os.PathLike) -> Path:
@@ -50,6 +59,22 @@ def chains_path(run: str | os.PathLike) -> Path:
     """``RUN.h5`` → ``RUN.chains.h5`` (same directory)."""
     p = Path(run)
     return p.with_name(p.stem + ".chains.h5")
+
+
+def grains_path(run: str | os.PathLike) -> Path:
+    """``RUN.h5`` → ``RUN.grains.h5``, the per-frame radii of a run with breakage."""
+    p = Path(run)
+    return p.with_name(p.stem + ".grains.h5")
+
+
+def _variable(run: Path) -> bool:
+    """Whether ``run`` is a run with breakage (False for anything unreadable: the XDMF writer
+    reports that itself)."""
+    try:
+        with RunFile(run) as rf:
+            return rf.variable
+    except RunFileError:
+        return False
 
 
 @dataclass(frozen=True)
@@ -73,7 +98,9 @@ def check_targets(run: str | os.PathLike, out: str | os.PathLike | None = None, 
     computing chain labels, so a refusal costs nothing."""
     run = Path(run)
     out = Path(out) if out is not None else xdmf_path(run)
-    for t in [out] + ([chains_path(run)] if chains else []):
+    sides = ([chains_path(run)] if chains else []) + ([grains_path(run)] if _variable(run)
+                                                      else [])
+    for t in [out] + sides:
         if t.exists() and not overwrite:
             raise OutputError(f"{t}: already exists; pass --overwrite to replace it")
     if out.resolve().parent != run.resolve().parent:
@@ -101,17 +128,30 @@ def _hdf(parent: ET.Element, file: str, path: str, shape: tuple[int, ...], dtype
 
 
 def _frame_slab(parent: ET.Element, k: int, file: str, path: str, shape: tuple[int, ...],
-                dtype: np.dtype) -> None:
-    """DataItem selecting frame k of an (F, N, ...) dataset."""
+                dtype: np.dtype, n: int | None = None) -> None:
+    """DataItem selecting frame k of an (F, N, ...) dataset (its first ``n`` columns)."""
     rank = len(shape)
-    count = (1, *shape[1:])
+    count = (1, *shape[1:]) if n is None else (1, n, *shape[2:])
     slab = ET.SubElement(parent, "DataItem", ItemType="HyperSlab",
-                         Dimensions=" ".join(map(str, shape[1:])), Type="HyperSlab")
+                         Dimensions=" ".join(map(str, count[1:])), Type="HyperSlab")
     start = [k] + [0] * (rank - 1)
     sel = f"{' '.join(map(str, start))} {' '.join(['1'] * rank)} {' '.join(map(str, count))}"
     ET.SubElement(slab, "DataItem", Dimensions=f"3 {rank}", NumberType="Int",
                   Format="XML").text = sel
     _hdf(slab, file, path, shape, dtype)
+
+
+def write_frame_radius(out: Path, rf: RunFile, run_name: str) -> tuple[int, ...]:
+    """Write the radius (cm) of every column of a run with breakage's committed frames into
+    ``out`` (dataset ``/radius``, (F, W) float64, NaN where a column is empty), looked up by
+    id; returns its shape."""
+    ids = np.asarray(rf.series("id"), dtype=np.int64)
+    radius = np.where(ids >= 0, rf.radius[np.maximum(ids, 0)], np.nan)
+    with h5py.File(out, "w") as f:
+        ds = f.create_dataset(FRAME_RADIUS.lstrip("/"), data=radius)
+        ds.attrs["unit"] = "cm"
+        ds.attrs["run"] = run_name
+    return radius.shape
 
 
 def write_xdmf(run: str | os.PathLike, out: str | os.PathLike | None = None, *,
@@ -121,11 +161,12 @@ def write_xdmf(run: str | os.PathLike, out: str | os.PathLike | None = None, *,
     With ``chains`` (labels of the run's frames) and a run that recorded contacts, the labels go
     to ``RUN.chains.h5`` and appear as the ``chain`` attribute. Only committed frames are listed
     (with ``chains``, at most as many as were labelled), so the sidecar of a run still being
-    written (or killed) is valid; write it again to extend it.
+    written (or killed) is valid; write it again to extend it. A run with breakage also gets
+    ``RUN.grains.h5`` (its per-frame radii) and grids of each frame's own size.
     """
     run = Path(run)
     out = check_targets(run, out, overwrite=overwrite, chains=chains is not None)
-    cpath = chains_path(run)
+    cpath, gpath = chains_path(run), grains_path(run)
     with RunFile(run) as rf:
         f = rf._f
         nf, n = rf.n_frames, rf.n
@@ -133,6 +174,11 @@ def write_xdmf(run: str | os.PathLike, out: str | os.PathLike | None = None, *,
                   (("position", POSITION), ("pressure", PRESSURE), ("radius", RADIUS))}
         if "omega" in rf.quantities:
             shapes["omega"] = (f[OMEGA].shape, f[OMEGA].dtype)
+        counts = None
+        if rf.variable:  # each frame its own size; the radii per frame, beside the run
+            counts = np.asarray(rf.series("n_grains"), dtype=np.int64)
+            shapes["id"] = (f[ID].shape, f[ID].dtype)
+            shapes["radius"] = (write_frame_radius(gpath, rf, run.name), np.dtype(np.float64))
         chain_shape = None
         if chains is not None and rf.has_contacts and nf > 0:
             nf = min(nf, len(chains.labels))
@@ -141,7 +187,8 @@ def write_xdmf(run: str | os.PathLike, out: str | os.PathLike | None = None, *,
         steps = rf.step.copy()
         scene_name = str(rf.meta.get("scene_name", run.stem))
     root = _document(run.name, scene_name, times[:nf], steps[:nf], n, shapes,
-                     (cpath.name, chain_shape) if chain_shape is not None else None)
+                     (cpath.name, chain_shape) if chain_shape is not None else None,
+                     None if counts is None else (counts, gpath.name))
     tmp = out.with_name(out.name + ".tmp")
     with open(tmp, "wb") as fh:
         fh.write(b'<?xml version="1.0" ?>\n<!DOCTYPE Xdmf SYSTEM "Xdmf.dtd" []>\n')
@@ -153,31 +200,39 @@ def write_xdmf(run: str | os.PathLike, out: str | os.PathLike | None = None, *,
 
 def _document(name: str, scene_name: str, times: np.ndarray, steps: np.ndarray, n: int,
               shapes: dict[str, tuple[tuple[int, ...], np.dtype]],
-              chain: tuple[str, tuple[int, ...]] | None) -> ET.Element:
+              chain: tuple[str, tuple[int, ...]] | None,
+              variable: tuple[np.ndarray, str] | None = None) -> ET.Element:
     """The XDMF tree: one polyvertex grid per frame of ``times`` (s) and ``steps``, referring
-    to the run file ``name`` (datasets of ``shapes``) and, with ``chain``, the labels file."""
+    to the run file ``name`` (datasets of ``shapes``) and, with ``chain``, the labels file;
+    ``variable``: a run with breakage's grains per frame (F,) and its radius file."""
     root = ET.Element("Xdmf", Version="3.0")
     domain = ET.SubElement(root, "Domain")
     series = ET.SubElement(domain, "Grid", Name=scene_name, GridType="Collection",
                            CollectionType="Temporal")
     ET.SubElement(series, "Information", Name="source", Value=name)
     for k in range(len(times)):
+        cols = None if variable is None else int(variable[0][k])
         g = ET.SubElement(series, "Grid", Name=f"frame_{k:05d}", GridType="Uniform")
         ET.SubElement(g, "Time", Value=repr(float(times[k])))
         ET.SubElement(g, "Information", Name="step", Value=str(int(steps[k])))
-        ET.SubElement(g, "Topology", TopologyType="Polyvertex", NumberOfElements=str(n),
-                      NodesPerElement="1")
+        ET.SubElement(g, "Topology", TopologyType="Polyvertex",
+                      NumberOfElements=str(n if cols is None else cols), NodesPerElement="1")
         geo = ET.SubElement(g, "Geometry", GeometryType="XY")
-        _frame_slab(geo, k, name, POSITION, *shapes["position"])
+        _frame_slab(geo, k, name, POSITION, *shapes["position"], cols)
         a = ET.SubElement(g, "Attribute", Name="radius", AttributeType="Scalar", Center="Node")
-        _hdf(a, name, RADIUS, *shapes["radius"])
-        a = ET.SubElement(g, "Attribute", Name="pressure", AttributeType="Scalar", Center="Node")
-        _frame_slab(a, k, name, PRESSURE, *shapes["pressure"])
+        if variable is None:
+            _hdf(a, name, RADIUS, *shapes["radius"])
+        else:
+            _frame_slab(a, k, variable[1], FRAME_RADIUS, *shapes["radius"], cols)
+        attributes = [("pressure", name, PRESSURE, shapes["pressure"])]
         if "omega" in shapes:
-            a = ET.SubElement(g, "Attribute", Name="omega", AttributeType="Scalar", Center="Node")
-            _frame_slab(a, k, name, OMEGA, *shapes["omega"])
+            attributes.append(("omega", name, OMEGA, shapes["omega"]))
+        if variable is not None:
+            attributes.append(("id", name, ID, shapes["id"]))
         if chain is not None:
-            a = ET.SubElement(g, "Attribute", Name="chain", AttributeType="Scalar", Center="Node")
-            _frame_slab(a, k, chain[0], CHAIN, chain[1], np.dtype(np.int32))
+            attributes.append(("chain", chain[0], CHAIN, (chain[1], np.dtype(np.int32))))
+        for label, file, path, (shape, dtype) in attributes:
+            a = ET.SubElement(g, "Attribute", Name=label, AttributeType="Scalar", Center="Node")
+            _frame_slab(a, k, file, path, shape, dtype, cols)
     ET.indent(root, space=" ")
     return root

@@ -180,12 +180,29 @@ def outline_width(r_px: np.ndarray) -> np.ndarray:
     return np.minimum(np.maximum(0.25 * r, 2.0), 0.5 * r)
 
 
+def _rings_of(frame: Frame, rings: SpeciesRings) -> tuple[np.ndarray, np.ndarray]:
+    """(N,) bool and (N, 3) uint8: the rings of the frame's grains. With breakage the rings are
+    per grain id and the frame's ids pick its own; an id beyond them (a piece, when the rings
+    came from the scene's initial grains, as in a live render) gets none."""
+    mask, colours = np.asarray(rings.mask), np.asarray(rings.colours)
+    if frame.ids is None:
+        return mask, colours
+    ids = np.asarray(frame.ids, dtype=np.int64)
+    known = ids < mask.shape[0]
+    ringed = np.zeros(ids.shape[0], dtype=bool)
+    ringed[known] = mask[ids[known]]
+    out = np.zeros((ids.shape[0], 3), dtype=np.uint8)
+    out[known] = colours[ids[known]]
+    return ringed, out
+
+
 def layout(
     frame: Frame, bonds: np.ndarray | None, size: int, scale: PressureScale = DEFAULT_SCALE,
     rings: SpeciesRings | None = None, liner: Liner | None = None,
 ) -> tuple[DrawList, View]:
     """Build the draw list of ``frame`` at ``size`` pixels; ``bonds`` (B, 2) grain indices;
-    ``rings``: grains to mark by species with a coloured ring outside their bold outline;
+    ``rings``: grains to mark by species with a coloured ring outside their bold outline (by
+    grain id when the frame has ``ids``: a run with breakage);
     ``liner``: the drum's lifter bars, profiled liner and wear colours (None: a smooth drum,
     as always)."""
     view = View.fit(frame, size)
@@ -216,11 +233,13 @@ def layout(
                 liner, frame.step, frame.wear, view.to_canvas, size, rd + ring, DRUM_COLOUR,
                 BACKGROUND)
     width = outline_width(r)
-    ringed = np.zeros(r.shape, dtype=bool) if rings is None else np.asarray(rings.mask)
+    ringed = np.zeros(r.shape, dtype=bool)
+    if rings is not None:
+        ringed, ring_colours = _rings_of(frame, rings)
     if ringed.any():
         centres.append(pos[ringed])
         radii.append(r[ringed])
-        colours.append(rings.colours[ringed])
+        colours.append(ring_colours[ringed])
     r_in = np.where(ringed, r - width, r)  # the bold outline and the fill sit inside the ring
     if bold.any():
         centres.append(pos[bold])

@@ -144,7 +144,8 @@ def species_rings(species_id: np.ndarray, names: tuple[str, ...]) -> SpeciesRing
     if len(names) < 2:
         return None
     sid = np.asarray(species_id, dtype=np.int64)
-    plain = int(np.argmax(np.bincount(sid, minlength=len(names))))
+    # −1: a grain id whose row a run with breakage never wrote (no grain to draw).
+    plain = int(np.argmax(np.bincount(sid[sid >= 0], minlength=len(names))))
     colours = np.zeros((sid.shape[0], 3), dtype=np.uint8)
     legend = []
     marked = [k for k in range(len(names)) if k != plain]

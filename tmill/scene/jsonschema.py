@@ -17,6 +17,7 @@ from typing import Any
 
 from tmill.scene.keys import (
     ARRAY_SECTIONS,
+    MAX_FRAGMENTS,
     MIXING,
     OPTIONAL_TABLES,
     SECTIONS,
@@ -76,6 +77,11 @@ def key_schema(key: Key) -> dict[str, Any]:
         out = {"type": "array", "items": number}
     elif k == "vec2s":
         out = {"type": "array", "items": _pair({"type": "number"})}
+    elif k == "fractions":  # breakage.fragments: a count or the mass fractions (sum 1)
+        out = {"anyOf": [
+            {"type": "integer", "minimum": 2, "maximum": MAX_FRAGMENTS},
+            {"type": "array", "items": {"type": "number", "exclusiveMinimum": 0},
+             "minItems": 2, "maxItems": MAX_FRAGMENTS}]}
     else:
         raise AssertionError(f"unknown kind {k}")
     out["description"] = _describe(key)

@@ -6,6 +6,7 @@ docs/scenes.md, and defines the fields of the typed sections in :mod:`tmill.scen
 
 from __future__ import annotations
 
+from tmill.fracture import ENERGIES, SPLITS, ImpactFracture, WeibullStress
 from tmill.schema import REQUIRED, Key, table_markdown
 
 #: ``[contact]``: the pair law and its parameters (also the wall material's values).
@@ -67,6 +68,61 @@ _MEANING = {"stiffness": "normal spring Y", "stiffness_t": "tangential spring k_
             "mu": "friction coefficient μ"}
 _KT_DEFAULT = ", else 2/7 of this species' `stiffness`"
 _KT_PAIR = "; a pair that sets `stiffness` but not this takes 2/7 of it (unless `contact` sets it)"
+_WEIBULL, _IMPACT = WeibullStress(), ImpactFracture()
+#: The most pieces one grain may break into (``breakage.fragments``).
+MAX_FRAGMENTS = 32
+
+#: ``[breakage]``: grains that break while the mill turns. ``fragments`` is of the kind
+#: ``"fractions"`` (an integer k or a list of mass fractions), which tmill.scene.breakage
+#: validates; the Weibull and impact keys default to tmill.fracture's models.
+BREAKAGE_KEYS: list[Key] = [
+    Key("model", "choice", REQUIRED, "", "threshold: a grain breaks when its pressure P_i "
+        "reaches `pressure`; weibull: with probability 1 − exp(−h Δt) of the Weibull stress "
+        "hazard h (`sigma0` … `thickness`); energy: by the specific energy of the impacts "
+        "that ended since the last check, log-normal (`e_inf` … `gamma`; docs/comminution.md)",
+        choices=("weibull", "energy", "threshold")),
+    Key("check_interval", "float", 0.005, "s", "simulated time between breakage checks "
+        "(Δt of the hazard)", lo=0.0, lo_open=True),
+    Key("fragments", "fractions", 2, "", f"the pieces of a broken grain: an integer k (2 … "
+        f"{MAX_FRAGMENTS}), k equal pieces, or a list of their mass fractions (each > 0, "
+        "summing to 1 within 1e-9; normalised); each piece has radius R√f (the parent's area "
+        "kept) and is placed inside the parent at a reduced size that must be at least half"),
+    Key("min_radius", "float", REQUIRED, "cm", "pieces smaller than this leave the mill as "
+        "fines (their mass is recorded); below the largest grain radius", lo=0.0,
+        lo_open=True),
+    Key("species", "str", None, "", "the material that breaks (a `[[species]]` name); "
+        "default: every grain"),
+    Key("capacity", "float", 4.0, "", "grain slots the engine holds, × the initial count",
+        lo=1.0),
+    Key("pressure", "float", 3000.0, "dyn", "threshold: the pressure P_i = Σ_j F^N_ij at "
+        "which a grain breaks", lo=0.0, lo_open=True),
+    Key("sigma0", "float", _WEIBULL.sigma0, "dyn/cm²", "weibull: scale stress σ₀ of "
+        "σ = P_i/(2 R t)", lo=0.0, lo_open=True),
+    Key("modulus", "float", _WEIBULL.modulus, "", "weibull: Weibull modulus m", lo=0.0,
+        lo_open=True),
+    Key("r0", "float", _WEIBULL.r0, "cm", "weibull: reference radius R₀ of the size factor "
+        "(R/R₀)^d", lo=0.0, lo_open=True),
+    Key("dim", "float", _WEIBULL.dim, "", "weibull: exponent d of the size factor", lo=0.0),
+    Key("tau", "float", _WEIBULL.tau, "s", "weibull: time scale τ of the hazard "
+        "h = (1/τ)(R/R₀)^d (σ/σ₀)^m", lo=0.0, lo_open=True),
+    Key("thickness", "float", _WEIBULL.thickness, "cm", "weibull: disc thickness t of the "
+        "stress", lo=0.0, lo_open=True),
+    Key("e_inf", "float", _IMPACT.e_inf, "erg/g", "energy: E_∞ of the median fracture energy "
+        "E₅₀ = E_∞[1 + (d₀/d)^φ]", lo=0.0, lo_open=True),
+    Key("d0", "float", _IMPACT.d0, "cm", "energy: size scale d₀ of E₅₀", lo=0.0),
+    Key("phi", "float", _IMPACT.phi, "", "energy: size exponent φ of E₅₀", lo=0.0),
+    Key("sigma_ln", "float", _IMPACT.sigma_ln, "", "energy: standard deviation of ln E of "
+        "the log-normal fracture energies", lo=0.0, lo_open=True),
+    Key("energy", "choice", _IMPACT.energy, "", "energy: the stressing energy of an impact: "
+        "½ m_eff v_n² or the energy the contact dissipated", choices=ENERGIES),
+    Key("split", "choice", _IMPACT.split, "", "energy: the share of each grain, by "
+        "compliance (halves; all of it at a wall) or by centre-of-mass kinetic share",
+        choices=SPLITS),
+    Key("damage", "bool", _IMPACT.damage, "", "energy: sub-critical impacts weaken the grain "
+        "(Tavares–King damage)"),
+    Key("gamma", "float", _IMPACT.gamma, "", "energy: damage coefficient γ", lo=0.0,
+        lo_open=True),
+]
 
 SECTIONS: dict[str, list[Key]] = {
     "grains": [
@@ -293,6 +349,7 @@ SECTIONS: dict[str, list[Key]] = {
             "measured list sizing: slots per measured pair (at least 4 pairs per grain)",
             lo=1.0, lo_open=True),
     ],
+    "breakage": BREAKAGE_KEYS,
 }
 #: ``contact_mixing``, a top-level key: how the pairs that ``[[contact_pairs]]`` does not list
 #: get their contact values (docs/model.md, "Two or more materials").
@@ -324,8 +381,9 @@ TOP_KEYS = (
     "run",
     "output",
     "engine",
+    "breakage",
 )
-OPTIONAL_TABLES = ("mill",)  # absent table = feature absent
+OPTIONAL_TABLES = ("mill", "breakage")  # absent table = feature absent
 #: Optional tables inside a table: section → the table holding it (``[mill.lifters]``).
 SUB_TABLES = {"lifters": "mill", "liner": "mill"}
 
@@ -367,6 +425,15 @@ def schema_markdown() -> str:
         "wall": "Each `[[walls]]` entry is a straight, static wall with the same contact law "
         "(m_eff = m_i).",
         "run": "Times are converted once to integer step counts (rounded to the nearest step).",
+        "breakage": "Optional: grains break while the mill turns (without the table they never "
+        "do). Every `check_interval` each grain that may break is tested by `model`; a broken "
+        "grain becomes `fragments` pieces of mass M·f, placed inside it at radius s·R√f (one "
+        "factor s for all, the largest at which they fit: 0.71 for 2 equal pieces, 0.83 for "
+        "4; the missing area becomes pore space, the mass is kept); pieces below `min_radius` "
+        "leave as fines. The Weibull "
+        "keys serve `model = \"weibull\"`, `pressure` serves `\"threshold\"`, the keys from "
+        "`e_inf` on serve `\"energy\"` (the engine records the impacts itself); the defaults "
+        "are those of the analysis (`tmill analyze`, docs/comminution.md).",
     }
     titles = {name: f"[[{top}]]" for top, name in ARRAY_SECTIONS.items()}
     titles.update({name: f"[{top}.{name}]" for name, top in SUB_TABLES.items()})

@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from tmill.errors import SceneError
+from tmill.scene.breakage import breakage_section, check_breakage
 from tmill.scene.insertion import make_grains
 from tmill.scene.keys import ARRAY_SECTIONS, OPTIONAL_TABLES, SECTIONS, SUB_TABLES, TOP_KEYS
 from tmill.scene.lifters import check_lifter_gaps, check_lifters
@@ -190,6 +191,9 @@ def resolve(raw: dict[str, Any], default_name: str = "scene",
         if section in OPTIONAL_TABLES and raw.get(section) is None:
             sections[section] = None
             continue
+        if section == "breakage":  # its fragments key takes a count or a list
+            sections[section] = breakage_section(raw[section], where)
+            continue
         table = raw.get(section)
         subs = {}
         if isinstance(table, dict):
@@ -218,6 +222,7 @@ def resolve(raw: dict[str, Any], default_name: str = "scene",
                          contact_mixing=contact_mixing(raw.get("contact_mixing"), species, where),
                          **sections)
     check_listed(config, where)
+    check_breakage(config, where)
     return config
 
 

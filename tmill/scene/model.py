@@ -187,6 +187,47 @@ class OutputSection:
 
 
 @dataclass(frozen=True)
+class BreakageSection:
+    """``[breakage]``: grains that break while the mill turns (docs/comminution.md).
+
+    Every ``check_interval`` (s) each grain that may break (``species``: that material only;
+    None: every grain) is tested by ``model``: ``"threshold"`` breaks it when its pressure
+    P_i ≥ ``pressure`` (dyn); ``"weibull"`` with probability 1 − exp(−h Δt) of the Weibull
+    hazard h of :class:`tmill.fracture.WeibullStress` (``sigma0`` dyn/cm², ``modulus``,
+    ``r0`` cm, ``dim``, ``tau`` s, ``thickness`` cm); ``"energy"`` by the impacts that ended
+    since the last check, log-normal in the specific energy as
+    :class:`tmill.fracture.ImpactFracture` (``e_inf`` erg/g, ``d0`` cm, ``phi``, ``sigma_ln``,
+    ``energy``, ``split``), with Tavares–King ``damage`` of coefficient ``gamma``. A broken
+    grain becomes pieces of mass fractions ``fragments`` (a tuple summing to exactly 1; the key
+    also takes a count k: k equal pieces) placed by
+    :func:`tmill.scene.fragments.place_fragments` at the radius s·R√f where they fit inside
+    it; pieces below ``min_radius`` (cm) leave as fines. The engine holds ``capacity`` × the
+    initial count grain slots."""
+
+    model: str  # "weibull" | "energy" | "threshold"
+    check_interval: float
+    fragments: tuple[float, ...]
+    min_radius: float
+    species: str | None
+    capacity: float
+    pressure: float
+    sigma0: float
+    modulus: float
+    r0: float
+    dim: float
+    tau: float
+    thickness: float
+    e_inf: float
+    d0: float
+    phi: float
+    sigma_ln: float
+    energy: str
+    split: str
+    damage: bool
+    gamma: float
+
+
+@dataclass(frozen=True)
 class EngineSection:
     skin: float | None  # cm; None: 1.6 × the smallest radius
     steps_per_call: int
@@ -214,6 +255,7 @@ SECTION_TYPES: dict[str, type] = {
     "run": RunSection,
     "output": OutputSection,
     "engine": EngineSection,
+    "breakage": BreakageSection,
 }
 
 
@@ -334,6 +376,7 @@ class SceneConfig:
     species: tuple[SpeciesSection, ...]  # () without [[species]]
     contact_pairs: tuple[ContactPair, ...]
     contact_mixing: str  # "series_geometric" | "none"
+    breakage: BreakageSection | None  # None: grains never break
 
     @property
     def dt(self) -> float:
@@ -408,6 +451,9 @@ class SceneConfig:
             out["contact_pairs"] = [{k: v for k, v in section_dict(p).items() if v is not None}
                                     for p in self.contact_pairs]
             out["contact_mixing"] = self.contact_mixing
+        # Likewise scenes whose grains never break.
+        if self.breakage is not None:
+            out["breakage"] = section_dict(self.breakage)
         return out
 
     def config(self) -> SceneConfig:

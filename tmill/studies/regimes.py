@@ -113,9 +113,10 @@ def _measure(rf: RunFile, max_frames: int) -> dict[str, Any]:
     half = 0.5 * float(rf.drum_diameter)
     omega = float(rf.scene.mill.omega) if rf.scene.mill is not None else 0.0
     frames = np.unique(np.linspace(0, nf - 1, min(nf, max_frames)).round().astype(int))
+    # With breakage the series are padded and the tables by id: each frame's grains by its ids.
+    ids = np.asarray(rf.series("id"), dtype=np.int64)[frames] if rf.variable else None
     radius, mass = rf.radius, rf.mass
-    n = radius.shape[0]
-    rbar = float(radius.mean())
+    rbar = float(radius.mean() if ids is None else radius[ids[ids >= 0]].mean())
     has_v = "velocity" in rf.quantities
     width = 2.0 * rbar
     nbins = int(math.ceil(2 * half / width))
@@ -124,8 +125,12 @@ def _measure(rf: RunFile, max_frames: int) -> dict[str, Any]:
     airborne, free, corot, ratios, com = [], [], [], [], []
     pos_all = rf.series("position")
     vel_all = rf.series("velocity") if has_v else None
-    for k in frames:
-        pos = np.asarray(pos_all[k], dtype=np.float64)
+    for t, k in enumerate(frames):
+        rows = slice(None) if ids is None else ids[t] >= 0
+        if ids is not None:
+            radius, mass = rf.radius[ids[t][rows]], rf.mass[ids[t][rows]]
+        n = radius.shape[0]
+        pos = np.asarray(pos_all[k][rows], dtype=np.float64)
         com.append((mass[:, None] * pos).sum(0) / mass.sum())
         touched = np.zeros(n, dtype=bool)
         wall = np.zeros(0, dtype=np.int64)
@@ -145,7 +150,7 @@ def _measure(rf: RunFile, max_frames: int) -> dict[str, Any]:
         else:
             touched[:] = True
         if vel_all is not None and omega != 0.0:
-            v = np.asarray(vel_all[k], dtype=np.float64)
+            v = np.asarray(vel_all[k][rows], dtype=np.float64)
             rigid = omega * np.stack([-pos[:, 1], pos[:, 0]], axis=1)
             dev = np.hypot(*(v - rigid).T)
             corot.append(float((dev < COROTATE_TOL * abs(omega) * half).mean()))

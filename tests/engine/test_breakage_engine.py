@@ -1,0 +1,166 @@
+"""Grains that break while the drum turns: conservation per event, bitwise determinism and
+resume, the capacity's one-line error. Small drums of the paper's grains, a deterministic
+threshold criterion (so events are many and reproducible), seconds of simulated time."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import tomllib
+
+from tmill.errors import SimulationError
+from tmill.scene import load_scene
+
+SCENE = """
+name = "breaking-drum"
+[grains]
+count = 150
+radius = [0.05, 0.11]
+seed = 7
+density = 2.5
+[contact]
+model = "{model}"
+stiffness = 8.0e6
+gamma_n = 800.0
+gamma_t = {gamma_t}
+mu = 0.5
+[mill]
+diameter = 4.0
+omega = 10.0
+[integrator]
+dt = 5.0e-6
+[run]
+settle_time = 0.15
+spinup_time = 0.0
+measure_time = 0.2
+frame_interval = 0.05
+[breakage]
+model = "threshold"
+pressure = {pressure}
+fragments = {fragments}
+min_radius = 0.03
+check_interval = 0.005
+{extra}
+"""
+
+
+def scene(model="haff_werner", pressure=2500.0, fragments="2", extra="", gamma_t=3000.0):
+    return load_scene(tomllib.loads(SCENE.format(model=model, pressure=pressure,
+                                                 fragments=fragments, extra=extra,
+                                                 gamma_t=gamma_t)))
+
+
+def momenta(s):
+    """Linear momentum (2,) g cm/s and angular momentum about the origin, g cm²/s."""
+    m, x, v = s["mass"], s["position"], s["velocity"]
+    p = (m[:, None] * v).sum(axis=0)
+    l_orb = float(np.sum(m * (x[:, 0] * v[:, 1] - x[:, 1] * v[:, 0])))
+    return p, l_orb + float(np.sum(s["inertia"] * s["omega"]))
+
+
+@pytest.fixture(scope="module")
+def broken_run():
+    """A run with breakage, each event's state before and after, and the run's breakages."""
+    from tmill.engine.simulation import Simulation
+
+    sim = Simulation(scene(fragments="[0.5, 0.3, 0.2]"))
+    check = sim.breaker.check
+    seen = []
+
+    def watched(s):
+        before = s.state()
+        ids = s.grains.ids.copy()
+        fines = s.breaker.fines_mass
+        check(s)
+        if s.n != len(ids) or not np.array_equal(ids, s.grains.ids):
+            seen.append((before, ids, s.state(), s.grains.ids.copy(), fines,
+                         s.breaker.fines_mass))
+
+    sim.operations[0].action = watched
+    total = float(sim.state()["mass"].sum())
+    sim.run(time=0.35)
+    out = (sim, seen, total, sim.breaker.take())
+    yield out
+    sim.close()
+
+
+def test_breakage_happens_and_mass_is_conserved_to_round_off(broken_run):
+    sim, seen, total, events = broken_run
+    assert len(seen) >= 3 and len(events) >= 5
+    # Grains + fines: the pieces' masses sum to the parent's to the last bit but one or two
+    # (the last piece is M − Σ others), so only round-off of the sums remains.
+    now = float(sim.state()["mass"].sum()) + sim.breaker.fines_mass
+    assert now == pytest.approx(total, rel=1e-13)
+    assert events.parent_mass.sum() == pytest.approx(events.piece_mass.sum(), rel=1e-13)
+
+
+def test_each_event_keeps_linear_and_angular_momentum_to_round_off(broken_run):
+    _sim, seen, _total, _events = broken_run
+    for before, ids0, after, ids1, fines0, fines1 in seen:
+        gone = ~np.isin(ids0, ids1)
+        born = ~np.isin(ids1, ids0)
+        sub0 = {k: v[gone] for k, v in before.items()}
+        sub1 = {k: v[born] for k, v in after.items()}
+        p0, l0 = momenta(sub0)
+        p1, l1 = momenta(sub1)
+        if fines1 == fines0:  # fines carry momentum away; events without them are exact
+            scale = float(np.sum(sub0["mass"] * np.abs(sub0["velocity"]).sum(axis=1))) + 1e-30
+            assert np.abs(p1 - p0).max() <= 1e-13 * scale
+            lscale = float(np.sum(sub0["mass"] * np.abs(sub0["position"]).sum(axis=1)
+                                  * np.abs(sub0["velocity"]).sum(axis=1))
+                           + np.sum(sub0["inertia"] * np.abs(sub0["omega"]))) + 1e-30
+            assert abs(l1 - l0) <= 1e-12 * lscale
+        # The survivors are untouched by the event.
+        keep0, keep1 = ~gone, ~born
+        assert np.array_equal(before["position"][keep0], after["position"][keep1])
+
+
+def test_the_pieces_kinetic_energy_changes_only_by_the_spin_redistribution(broken_run):
+    """Each piece moves with the parent's rigid-body velocity at its centre and one spin ω'
+    keeps the angular momentum, so the translational kinetic energy about the parent's
+    centre of mass is the parent's rigid rotation and only the rotational part changes:
+    ΔE = ½ω²[A + (I − A)²/B − I] (A = Σ m_k d_k², B = Σ I_k), bounded here by (K − 1) ½Iω²
+    (A ≥ 0, B = I Σ f_k² ≥ I/K). Checked per event against the parent's ½Iω²."""
+    _sim, seen, _total, events = broken_run
+    spin_energy = []
+    for before, ids0, _after, ids1, _f0, _f1 in seen:
+        gone = ~np.isin(ids0, ids1)
+        spin_energy += list(0.5 * before["inertia"][gone] * before["omega"][gone] ** 2)
+    assert len(spin_energy) == len(events)
+    assert np.all(np.abs(events.energy) <= 2.0 * np.array(spin_energy) + 1e-12)
+
+
+def test_two_runs_and_a_resumed_run_are_bitwise_identical():
+    from tmill.engine.simulation import Simulation
+
+    sc = scene(model="hooke_history", gamma_t=400.0)
+    a = Simulation(sc)
+    a.run(time=0.26)
+    ckpt = a.checkpoint()
+    assert a.n != sc.n  # grains broke before the checkpoint
+    a.run(time=0.09)
+    b = Simulation(sc)
+    b.restore(ckpt)
+    b.run(time=0.09)
+    c = Simulation(sc)
+    c.run(time=0.35)
+    sa, sb, s_c = a.state(), b.state(), c.state()
+    for k in sa:
+        assert np.array_equal(sa[k], sb[k]), k
+        assert np.array_equal(sa[k], s_c[k]), k
+    assert np.array_equal(a.grains.ids, b.grains.ids)
+    pa, wa = a.springs()
+    pb, wb = b.springs()
+    assert pa.keys() == pb.keys() and all(np.array_equal(pa[k], pb[k]) for k in pa)
+    assert np.array_equal(wa, wb)
+    for s in (a, b, c):
+        s.close()
+
+
+def test_outgrowing_the_capacity_is_one_line():
+    from tmill.engine.simulation import Simulation
+
+    sim = Simulation(scene(pressure=500.0, fragments="4", extra="capacity = 1.05"))
+    with pytest.raises(SimulationError, match="breakage.capacity"):
+        sim.run(time=0.3)
+    sim.close()

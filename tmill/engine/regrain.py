@@ -1,0 +1,198 @@
+"""A simulation continuing with other grains: broken grains out, their pieces in.
+
+:class:`GrainChange` takes the state of every grain in table order (Nordsieck values, position
+at the last force evaluation, present radius) and the springs and contact records of the
+listed pairs and of each grain against each boundary, keyed by grain; :meth:`GrainChange.split`
+replaces a grain by pieces; :func:`load` puts the result into the engine: the grains in table
+order, a fresh list at the present positions, and every pair of surviving grains with the
+spring and record it had (a broken grain's contacts end with it: unrecorded). numpy, and the
+engine's fields. cgs units.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from tmill.engine.grains import GrainTable
+from tmill.errors import SimulationError
+
+
+@dataclass(frozen=True)
+class PairValues:
+    """Per listed pair (P,): table indices ``a`` < ``b`` and the pair's ``springs`` (P, 2) cm,
+    a's relative to b (zeros without history), ``records`` (P, EV_SIZE) (zeros without
+    events)."""
+
+    a: np.ndarray
+    b: np.ndarray
+    springs: np.ndarray
+    records: np.ndarray
+
+
+@dataclass(frozen=True)
+class GrainState:
+    """What :func:`load` needs, table order: ``grains``; ``q`` (order, N, 3); ``x_prev`` (N, 2)
+    cm; ``pairs``; ``walls`` (N, B, 2) springs and
+    ``wall_records`` (N, B, EV_SIZE) against each boundary slot."""
+
+    grains: GrainTable
+    q: np.ndarray
+    x_prev: np.ndarray
+    pairs: PairValues
+    walls: np.ndarray
+    wall_records: np.ndarray
+
+
+class GrainChange:
+    """The grains of ``sim`` about to change; :meth:`result` after the :meth:`split` calls."""
+
+    def __init__(self, state: GrainState, dt: float) -> None:
+        self.state, self.dt = state, dt
+        self._removed: list[int] = []
+        self._added: list[GrainState] = []
+        #: Gives pieces their fracture energy (the impact criterion), else None.
+        self.strength: Callable[[GrainTable], np.ndarray] | None = None
+
+    @classmethod
+    def from_sim(cls, sim: Any) -> GrainChange:
+        return cls(capture(sim), sim.scene.dt)
+
+    def position(self, k: int) -> np.ndarray:
+        return self.state.q[0, k, :2].copy()
+
+    def velocity(self, k: int) -> np.ndarray:
+        return self.state.q[1, k, :2] / self.dt
+
+    def spin(self, k: int) -> float:
+        return float(self.state.q[1, k, 2] / self.dt)
+
+    def split(self, k: int, pieces: Any, keep: np.ndarray, ids: np.ndarray) -> None:
+        """Grain ``k`` (table row) leaves; the pieces where ``keep`` holds join with ``ids``:
+        each moves with its velocity and spin, keeps the parent's higher derivatives (its
+        rigid-body acceleration) and the parent's angle; its radius is the one it was placed
+        at."""
+        s = self.state
+        self._removed.append(int(k))
+        m = int(keep.sum())
+        q = np.repeat(s.q[:, k: k + 1], m, axis=1)
+        q[0, :, :2] = pieces.positions[keep]
+        q[1, :, :2] = pieces.velocities[keep] * self.dt
+        q[1, :, 2] = pieces.spins[keep] * self.dt
+        g = s.grains
+        table = GrainTable(ids=np.asarray(ids, dtype=np.int64),
+                           radius=pieces.placed_radius[keep],
+                           mass=pieces.mass[keep], inertia=pieces.inertia[keep],
+                           species=np.full(m, g.species[k], dtype=np.int32),
+                           strength=np.full(m, np.nan))
+        nb = s.walls.shape[1]
+        self._added.append(GrainState(
+            grains=table, q=q, x_prev=pieces.positions[keep].copy(),
+            pairs=s.pairs,
+            walls=np.zeros((m, nb, 2)),
+            wall_records=np.zeros((m, nb, s.wall_records.shape[2]))))
+
+    def result(self) -> GrainState:
+        """The grains after the splits: the survivors in their order, then the pieces."""
+        s = self.state
+        n = len(s.grains)
+        keep = np.ones(n, dtype=bool)
+        keep[self._removed] = False
+        new_index = np.cumsum(keep) - 1
+        both = keep[s.pairs.a] & keep[s.pairs.b]
+        pairs = PairValues(a=new_index[s.pairs.a[both]], b=new_index[s.pairs.b[both]],
+                           springs=s.pairs.springs[both], records=s.pairs.records[both])
+        grains = s.grains.take(keep)
+        for part in self._added:
+            table = part.grains
+            if self.strength is not None:
+                table = table.with_strength(self.strength(table))
+            grains = grains.append(table)
+        parts = [part for part in self._added]
+        return GrainState(
+            grains=grains,
+            q=np.concatenate([s.q[:, keep]] + [p.q for p in parts], axis=1),
+            x_prev=np.concatenate([s.x_prev[keep]] + [p.x_prev for p in parts]),
+            pairs=pairs,
+            walls=np.concatenate([s.walls[keep]] + [p.walls for p in parts]),
+            wall_records=np.concatenate([s.wall_records[keep]]
+                                        + [p.wall_records for p in parts]))
+
+
+def capture(sim: Any) -> GrainState:
+    """The state of ``sim``'s grains in table order, its listed pairs keyed by grain."""
+    st, spec, n = sim._st, sim.spec, sim.n
+    order = sim._in_scene_order
+    slots = sim._slots()
+    start = st.nb_start.to_numpy()[: n + 1]
+    length = int(start[-1])
+    owner = slots[np.repeat(np.arange(n), np.diff(start))]
+    partner = slots[st.nb_list.to_numpy()[:length]]
+    flip = owner > partner
+    springs = (st.nb_hist.to_numpy()[:length] if spec.history else np.zeros((length, 2)))
+    springs = np.where(flip[:, None], -springs, springs)  # as the lower index's
+    records = st.nb_event.to_numpy()[:length] if spec.collisions else np.zeros((length, 1))
+    nb = max(1, spec.n_boundaries)
+    walls = order(st.wall_hist.to_numpy()) if spec.history else np.zeros((n, nb, 2))
+    wall_records = (order(st.wall_event.to_numpy()) if spec.collisions
+                    else np.zeros((n, nb, 1)))
+    return GrainState(
+        grains=sim.grains, q=order(st.q.to_numpy(), axis=1), x_prev=order(st.x_prev.to_numpy()),
+        pairs=PairValues(a=np.minimum(owner, partner), b=np.maximum(owner, partner),
+                         springs=springs, records=records),
+        walls=walls, wall_records=wall_records)
+
+
+def load(sim: Any, new: GrainState) -> None:
+    """Continue ``sim`` with the grains of ``new`` (see the module docstring)."""
+    n, cap = len(new.grains), sim.spec.n
+    if n > cap:
+        raise SimulationError(
+            f"the pieces outgrew the engine's {cap} grain slots at step {sim.step}; raise "
+            f"breakage.capacity above {sim.scene.breakage.capacity:g}", sim.step, -1,
+            sim.scene.dt)
+    sim.grains = new.grains
+    st, spec = sim._st, sim.spec
+    g = new.grains
+    st.load_grains(g.radius, g.mass, g.inertia, g.species)
+    st.x_prev.from_numpy(sim._pad(new.x_prev))
+    st.q.from_numpy(sim._pad(new.q, axis=1))
+    sim._k.rebuild()
+    sim._check_fault()
+    slots = sim._slots()
+    start = st.nb_start.to_numpy()[: n + 1]
+    length = int(start[-1])
+    owner = slots[np.repeat(np.arange(n), np.diff(start))]
+    partner = slots[st.nb_list.to_numpy()[:length]]
+    found, at = _find(new.pairs, owner, partner, n)
+    if spec.history:
+        h = np.where(found[:, None], new.pairs.springs[at], 0.0)
+        h = np.where((owner > partner)[:, None], -h, h)  # the slot's owner's relative
+        _write_prefix(st.nb_hist, h)
+        st.wall_hist.from_numpy(sim._pad(new.walls[slots]))
+    if spec.collisions:
+        _write_prefix(st.nb_event, np.where(found[:, None], new.pairs.records[at], 0.0))
+        st.wall_event.from_numpy(sim._pad(new.wall_records[slots]))
+
+
+def _find(pairs: PairValues, owner: np.ndarray, partner: np.ndarray,
+          n: int) -> tuple[np.ndarray, np.ndarray]:
+    """For each listed (owner, partner): whether ``pairs`` has it, and its row there."""
+    keys = pairs.a.astype(np.int64) * n + pairs.b
+    order = np.argsort(keys, kind="stable")
+    sorted_keys = keys[order]
+    want = np.minimum(owner, partner).astype(np.int64) * n + np.maximum(owner, partner)
+    pos = np.clip(np.searchsorted(sorted_keys, want), 0, max(len(keys) - 1, 0))
+    if len(keys) == 0:
+        return np.zeros(len(want), dtype=bool), np.zeros(len(want), dtype=np.int64)
+    return sorted_keys[pos] == want, order[pos]
+
+
+def _write_prefix(field: Any, rows: np.ndarray) -> None:
+    """The first rows of a per-slot field set to ``rows`` (the rest kept)."""
+    a = field.to_numpy()
+    a[: len(rows)] = rows
+    field.from_numpy(a)
