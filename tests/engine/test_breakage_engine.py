@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import tomllib
 
+from helpers import SCENES
 from tmill.errors import SimulationError
 from tmill.scene import load_scene
 
@@ -163,4 +164,69 @@ def test_outgrowing_the_capacity_is_one_line():
     sim = Simulation(scene(pressure=500.0, fragments="4", extra="capacity = 1.05"))
     with pytest.raises(SimulationError, match="breakage.capacity"):
         sim.run(time=0.3)
+    sim.close()
+
+
+def test_open_contacts_of_broken_grains_end_as_events_and_the_ledger_closes():
+    """The events of a window add up to the ledger's dissipation over it, plus what the contacts
+    open at its start had dissipated, minus those open at its end — also when grains break:
+    their open contacts end with them, at the check, as events (by stable id)."""
+    from tmill.engine.simulation import Simulation
+
+    sc = scene(model="hooke_history", gamma_t=400.0).to_dict()
+    sc["output"]["collisions"] = True
+    sim = Simulation(load_scene(sc))
+    sim.run(steps=sim.scene.schedule.measure_start)
+    sim.take_collisions()
+    d0, o0 = sum(sim.dissipated), sum(sim._events.open_energy())
+    sim.run(time=0.2)
+    events = sim.take_collisions()
+    d1, o1 = sum(sim.dissipated), sum(sim._events.open_energy())
+    assert sim.n != sim.scene.n  # grains broke inside the window
+    ids = set(sim.grains.ids.tolist()) | set(range(sim.breaker.next_id))
+    assert set(events.i.tolist()) <= ids
+    total = float(np.sum(events.e_n + events.e_t))
+    # Sums of the same step terms in another order: round-off of ~1e5 terms.
+    assert total == pytest.approx(d1 - d0 + o0 - o1, rel=1e-9)
+    sim.close()
+
+
+def test_breakage_with_species_breaks_only_the_ore_and_keeps_energies_by_material():
+    """[[species]] + breakage.species: balls never break, and the energy bookkeeping takes each
+    row's material from the grain table (rows shift as grains break)."""
+    from tmill.engine.simulation import Simulation
+
+    sc = load_scene(SCENES / "mill-balls-ore.toml",
+              {"run.settle_time": 0.2, "run.spinup_time": 0.05, "run.measure_time": 0.15,
+               "mill.diameter": 8.0}).to_dict()
+    sc["breakage"] = {"model": "threshold", "pressure": 800.0, "species": "ore",
+                      "fragments": 2, "min_radius": 0.03, "check_interval": 0.005}
+    sim = Simulation(load_scene(sc))
+    balls = int(np.sum(sim.grains.species == 0))
+    sim.run_until(sim.scene.schedule.total_steps)
+    g = sim.grains
+    events = sim.breaker.take()
+    assert len(events) > 10 and np.all(events.parent >= balls)  # the balls come first
+    assert int(np.sum(g.species == 0)) == balls
+    assert np.array_equal(g.ids[g.species == 0], np.arange(balls))  # the balls' ids stay
+    e = sim.energies()
+    assert np.isfinite(e["elastic"]) and e["elastic"] > 0.0
+    sim.close()
+
+
+def test_the_energy_guard_still_watches_runs_that_break_by_impact():
+    """The impact criterion updates the grains' strengths at every kernel call; only a change
+    of grains restarts the energy guard's running minimum."""
+    from tmill.engine.guards import EnergyGuard
+    from tmill.engine.simulation import Simulation
+
+    sc = scene().to_dict()
+    sc["breakage"] = {"model": "energy", "e_inf": 1.0e9, "min_radius": 0.03}  # none breaks
+    sim = Simulation(load_scene(sc))
+    sim.run(steps=sim.scene.schedule.measure_start + 2000)
+    guard = EnergyGuard(sim)
+    lowest = guard.lowest
+    sim.run(steps=2000)
+    guard(sim)
+    assert sim.grain_changes == 0 and guard.lowest <= lowest  # checked, not restarted
     sim.close()

@@ -97,6 +97,8 @@ BAD = {
     "string fraction": ({"fragments": [0.5, "x"]}, "breakage.fragments[1]"),
     "species without species": ({"species": "ore"}, "breakage.species"),
     "unknown key": ({"fragment": 3}, "breakage.fragment"),
+    # Pieces of 0.005 cm have a contact time of 1.6e-5 s: beyond dt = 5e-6 s's bound.
+    "pieces too light for dt": ({"min_radius": 0.005}, "integrator.dt"),
 }
 
 

@@ -310,6 +310,12 @@ class ChargeShape:
         mirror = np.array([self.drum.sense, 1.0])
         pos = np.asarray(frame.position, dtype=np.float64).reshape(-1, 2) * mirror
         rad = np.asarray(frame.radius, dtype=np.float64)
+        if rad.size == 0:  # every grain ground to fines
+            nan, none = math.nan, np.zeros(0)
+            return ChargeFrame(toe_deg=nan, shoulder_deg=nan, centrifuged=False, repose_deg=nan,
+                               bed_area=nan, solid_fraction=nan, expansion=nan,
+                               airborne_fraction=nan, flight_fraction=nan, impact_deg=none,
+                               impact_on_bed=none, bin_centres=none, layer_fraction=none)
         width = opt.layer * 2.0 * float(rad.max())
         centres, phi, count = shell_profile(pos, rad, half, width, opt.bin_deg, opt.smooth)
         toe, shoulder, spun = (toe_shoulder(centres, phi, opt.threshold)

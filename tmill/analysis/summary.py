@@ -152,6 +152,8 @@ def format_summary(s: dict[str, Any]) -> str:
     )
     rel = tb["relative_difference"]
     rel = 100.0 * rel if rel is not None else None
+    in_chains = s["chain_grain_fraction"]  # None where no frame holds a grain
+    in_chains = 100.0 * in_chains if in_chains is not None else None
     lines = [
         f"{s['file']}  ({s['scene_name'] or 'unnamed scene'})",
         f"  frames            {s['frames']} of {s['frames_in_file']}"
@@ -163,7 +165,7 @@ def format_summary(s: dict[str, Any]) -> str:
         f"{'with' if s.get('pressure_walls', True) else 'without'} the walls",
         f"  pressure          mean {_fmt(s['pressure_mean'], '.4g', 'dyn')}; fraction {frac}",
         f"  chains            {_fmt(s['chains_per_frame'], '.2f')} per frame, "
-        f"{_fmt(100 * s['chain_grain_fraction'], '.1f')} % of grains, mean length "
+        f"{_fmt(in_chains, '.1f')} % of grains, mean length "
         f"{_fmt(s['chain_length_mean'], '.2f')}, longest {s['chain_length_max']}",
         f"  length decay      L0 = {_fmt(d['L0'], '.3g')} ± {_fmt(d['L0_err'], '.2g')} "
         f"(jackknife ± {_fmt(d['L0_err_jackknife'], '.2g')}) grains over L = {d['L_min']}.."

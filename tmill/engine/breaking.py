@@ -15,12 +15,15 @@ Every ``check_interval`` once the drum turns, :class:`Breaker` finds the grains 
 Each broken grain becomes pieces (tmill.scene.fragments: mass, momentum and angular momentum
 kept); pieces below ``min_radius`` leave as fines, their mass booked. The simulation then
 continues with the new grain table (:meth:`Simulation.replace_grains`). Random draws come from
-generators seeded by (the scene's seed, the step, the grain's id), so a resumed run draws the
-same numbers without carrying a generator's state. cgs units.
+generators seeded by the scene's seed with the check's step (Weibull, one number per id; the
+pieces' arrangement, per parent id) or with the grain's id alone (its fracture energy), so a
+resumed run draws the same numbers without carrying a generator's state. The contacts a broken
+grain had open end with it, at the check's step, as recorded events. cgs units.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 import numpy as np
@@ -55,6 +58,9 @@ class Breaker:
         self._marked: set[int] = set()  # ids the impacts of this interval broke
         names = [s.name for s in scene.species]
         self._species = names.index(b.species) if b.species is not None else None
+        # Each material's normal stiffness (g/s²), for the compliance split of an impact.
+        self._stiffness = (np.array([s.stiffness for s in scene.species]) if scene.species
+                           else np.array([scene.contact.stiffness]))
         self.weibull = fracture.WeibullStress(sigma0=b.sigma0, modulus=b.modulus, r0=b.r0,
                                               dim=b.dim, tau=b.tau, thickness=b.thickness)
         self.impact = fracture.ImpactFracture(e_inf=b.e_inf, d0=b.d0, phi=b.phi,
@@ -85,24 +91,33 @@ class Breaker:
         return np.where(self._may_break(g), e, np.nan)
 
     def observe(self, events: Collisions) -> None:
-        """The impact criterion: grains (by scene index) of ``events`` (sorted by end) that
-        the impacts broke are marked; with damage the others are weakened."""
-        if self.section.model != "energy" or len(events) == 0:
+        """The impact criterion: the grains (table rows) of ``events`` (sorted by end) that
+        the impacts broke are marked; with damage the others are weakened. Impacts that ended
+        before the grinding started do not count."""
+        if self.section.model != "energy":
             return
-        g = self.sim.grains
-        grain, e = _incidences(events, g.mass, self.impact)
-        strength = g.strength.copy()
-        for k, ek in zip(grain, e, strict=True):
-            s = strength[k]
-            if not s > 0.0 or g.ids[k] in self._marked:
-                continue
-            if ek >= s:
-                self._marked.add(int(g.ids[k]))
-            elif self.impact.damage and ek > 0.0:
-                from tmill.fracture import damage
+        events = events.select(events.end > self.start)  # grinding starts at the first frame
+        if len(events) == 0:
+            return
+        from tmill.fracture import damage
 
-                strength[k] = s * (1.0 - float(damage(np.array([ek / s]),
-                                                      self.impact.gamma)[0]))
+        g = self.sim.grains
+        grain, e = _incidences(events, g.mass, self._stiffness[g.species], self.impact)
+        strength = g.strength.copy()
+        marked = np.isin(g.ids, np.fromiter(self._marked, np.int64, len(self._marked)))
+        # A grain's impacts apply in the order they ended; different grains' are independent,
+        # so round r takes every grain's r-th impact at once.
+        for rows in _rounds(grain):
+            k, ek = grain[rows], e[rows]
+            s = strength[k]
+            alive = (s > 0.0) & ~marked[k]
+            hit = alive & (ek >= s)
+            marked[k[hit]] = True
+            if self.impact.damage:
+                weak = alive & ~hit & (ek > 0.0)
+                kw = k[weak]
+                strength[kw] = s[weak] * (1.0 - damage(ek[weak] / s[weak], self.impact.gamma))
+        self._marked = {int(i) for i in g.ids[marked]}
         self.sim.grains = g.with_strength(strength)
 
     def _broken(self, sim: Any) -> np.ndarray:
@@ -119,7 +134,8 @@ class Breaker:
             hit = pressure >= self.section.pressure
         else:
             h = self.weibull.hazard(pressure, g.radius)
-            u = np.random.default_rng([self.seed, _CHECK, sim.step]).random(len(g))
+            # One number per id, so a grain's draw does not depend on the others'.
+            u = np.random.default_rng([self.seed, _CHECK, sim.step]).random(self.next_id)[g.ids]
             hit = u < -np.expm1(-h * self.interval)
         return np.nonzero(hit & self._may_break(g))[0]
 
@@ -128,11 +144,20 @@ class Breaker:
         rows = self._broken(sim)
         if rows.size == 0:
             return
-        from tmill.engine.regrain import GrainChange
+        from tmill.engine.regrain import GrainChange, boundary_codes
 
         change = GrainChange.from_sim(sim)
+        if sim.spec.collisions:
+            # The broken grains' open contacts end with them: recorded, and their impact
+            # shares count for the partners that stay.
+            ended = change.ended(rows, sim.step, boundary_codes(sim, change.state.q[0, :, :2]))
+            self.observe(ended)
+            sim.end_contacts(ended)
+            change = GrainChange(dataclasses.replace(change.state, grains=sim.grains),
+                                 sim.scene.dt)
         record = self._pieces(sim, change, rows)
         sim.replace_grains(change.result())
+        self._marked &= {int(i) for i in sim.grains.ids}  # the broken grains' marks go
         self._pending.append(record)
 
     def _pieces(self, sim: Any, change: Any, rows: np.ndarray) -> Breakages:
@@ -193,15 +218,30 @@ class Breaker:
                                       + Breakages.PIECE_FIELDS})]
 
 
-def _incidences(events: Collisions, mass: np.ndarray, model: Any) -> tuple[np.ndarray,
-                                                                           np.ndarray]:
-    """Each impact's grains (scene indices, (K,)) and their specific energies (erg/g, (K,)),
-    in the events' order, grain i before grain j: the impact energy ½ m_eff v_n² (or the
-    dissipated e_n + e_t) split between the two grains as ``model.split`` says."""
+def _rounds(grain: np.ndarray) -> list[np.ndarray]:
+    """Indices into ``grain`` (K,) by round: round r holds each grain's r-th entry, in order."""
+    if grain.size == 0:
+        return []
+    order = np.argsort(grain, kind="stable")
+    g = grain[order]
+    first = np.r_[0, np.flatnonzero(np.diff(g)) + 1]
+    rank = np.arange(g.size) - np.repeat(first, np.diff(np.r_[first, g.size]))
+    return [np.sort(order[rank == r]) for r in range(int(rank.max()) + 1)]
+
+
+def _incidences(events: Collisions, mass: np.ndarray, stiffness: np.ndarray,
+                model: Any) -> tuple[np.ndarray, np.ndarray]:
+    """Each impact's grains (table rows, (K,)) and their specific energies (erg/g, (K,)), in
+    the events' order, grain i before grain j: the impact energy ½ m_eff v_n² (or the
+    dissipated e_n + e_t) split between the two grains as ``model.split`` says —
+    ``"compliance"``: in proportion to each grain's compliance 1/Y (``stiffness`` (N,) g/s²,
+    the grains' materials; all of it to the grain at a rigid wall), ``"kinetic"``: m_j/(m_i +
+    m_j)."""
     m = np.asarray(mass, dtype=np.float64)
     wall = events.j < 0
+    jj = np.maximum(events.j, 0)
     mi = m[events.i]
-    mj = np.where(wall, 1.0, m[np.maximum(events.j, 0)])  # (1.0: unused at a wall)
+    mj = np.where(wall, 1.0, m[jj])  # (1.0: unused at a wall)
     if model.energy == "impact":
         meff = np.where(wall, mi, mi * mj / (mi + mj))
         vn = np.maximum(events.vn, 0.0)
@@ -209,7 +249,8 @@ def _incidences(events: Collisions, mass: np.ndarray, model: Any) -> tuple[np.nd
     else:
         energy = events.e_n + events.e_t
     if model.split == "compliance":
-        share = np.where(wall, 1.0, 0.5)
+        ki, kj = stiffness[events.i], stiffness[jj]
+        share = np.where(wall, 1.0, kj / (ki + kj))
     else:
         share = np.where(wall, 1.0, mj / (mi + mj))
     # Interleave i and j per event so a grain's impacts are applied in end order.

@@ -192,6 +192,12 @@ class EventLog:
             self._parts.append(kept)
         return batch
 
+    def append(self, events: Collisions) -> None:
+        """Keep ``events`` (ended on the host, e.g. with a grain that broke) with the rest;
+        they end after every event kept so far."""
+        if len(events):
+            self._parts.append(events)
+
     def take(self) -> Collisions:
         """The events ended since the last ``take`` (or :meth:`load`), and forget them."""
         out = Collisions.concat(self._parts)

@@ -56,7 +56,7 @@ def elastic_energy(scene: Scene, spec: Spec, s: dict[str, np.ndarray], c: Contac
         if springs is not None:
             shear2.append(np.sum(walls[sel, hb] ** 2, axis=1))
     x, r = np.concatenate(xi), np.concatenate(reff)
-    k, kt = _spring_constants(scene, spec, c)
+    k, kt = _spring_constants(scene, spec, c, s.get("species"))
     scale = np.sqrt(np.maximum(x, 0.0) * r) if contact.hertz else np.ones_like(x)
     if contact.hertz:
         total = float(np.sum(0.4 * k * np.sqrt(r) * np.maximum(x, 0.0) ** 2.5))
@@ -78,14 +78,16 @@ def _liner_overlaps(scene: Scene, pos: np.ndarray, rad: np.ndarray, sel: np.ndar
     return ov, slot_of(seg, len(poly))
 
 
-def _spring_constants(scene: Scene, spec: Spec,
-                      c: Contacts) -> tuple[np.ndarray | float, np.ndarray | float]:
+def _spring_constants(scene: Scene, spec: Spec, c: Contacts, species: np.ndarray | None = None
+                      ) -> tuple[np.ndarray | float, np.ndarray | float]:
     """Y and k_t of each contact in elastic_energy's order (grain pairs, then the walls by
-    code), or the scene's two constants with one material."""
+    code), or the scene's two constants with one material; ``species`` (N,) the grains'
+    materials (default: the scene's, whose grains never changed)."""
     if not spec.species:
         return scene.contact.stiffness, scene.contact.kt
     table = np.array(spec.coeffs)
-    m, kind = spec.materials, scene.species_id
+    m = spec.materials
+    kind = scene.species_id if species is None else species
     grain = c.j >= 0
     pk = [kind[c.i[grain]] * m + kind[c.j[grain]]]
     wi, wj = c.i[~grain], c.j[~grain]

@@ -65,7 +65,9 @@ def _suggested_dt(sim: Simulation) -> float:
     return min(0.5 * sc.dt, rec) if math.isfinite(rec) else 0.5 * sc.dt
 
 
-def _fail(sim: Simulation, grain: int, what: str, hint: str = "check the scene") -> None:
+def _fail(sim: Simulation, row: int, what: str, hint: str = "check the scene") -> None:
+    """Raise the blow-up error for the grain in table row ``row`` (named by its id)."""
+    grain = int(sim.grains.ids[row]) if 0 <= row < sim.n else row
     sug = _suggested_dt(sim)
     raise SimulationError(
         f"blow-up at step {sim.step} (t = {sim.time:.6g} s), grain {grain}: {what}; "
@@ -88,6 +90,7 @@ class EnergyGuard:
     lowest_step: int = field(init=False)
     scale: float = field(init=False)
     _ke: np.ndarray = field(init=False, repr=False)
+    _changes: int = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         self.rel = float(self.rel) + 0.5 * stiffest_omega_dt(self.sim) ** 2
@@ -98,7 +101,7 @@ class EnergyGuard:
         self.lowest_step = sim.step
         self.scale = e["kinetic_translational"] + e["kinetic_rotational"] + e["elastic"]
         self._ke = ke
-        self._grains = sim.grains
+        self._changes = sim.grain_changes
 
     @staticmethod
     def _measure(sim: Simulation) -> tuple[dict[str, float], np.ndarray]:
@@ -110,7 +113,7 @@ class EnergyGuard:
 
     def __call__(self, sim: Simulation) -> None:
         e, ke = self._measure(sim)
-        if sim.grains is not self._grains:
+        if sim.grain_changes != self._changes:
             # Grains broke: fines took their energy away and the pieces' spin shares differ,
             # so the running minimum starts again from the new grains.
             self._start(sim, e, ke)
@@ -149,8 +152,8 @@ class EscapeGuard:
         x, _v = sim.kinematics()
         sc = sim.scene
         pos = x[:, :2]
-        if not np.isfinite(pos).all():
-            return  # the kernels' NaN guard reports this one
+        if not np.isfinite(pos).all() or len(pos) == 0:
+            return  # the kernels' NaN guard reports that one; no grains (all ground to fines)
         if sc.has_drum:
             big_r = sc.mill.radius
             r = np.hypot(pos[:, 0], pos[:, 1])

@@ -18,7 +18,19 @@ from typing import Any
 import numpy as np
 
 from tmill.engine.grains import GrainTable
+from tmill.engine.state import (
+    EV_EN,
+    EV_ET,
+    EV_FN,
+    EV_OVERLAP,
+    EV_START,
+    EV_VN,
+    EV_VT,
+    EV_X,
+    EV_Y,
+)
 from tmill.errors import SimulationError
+from tmill.frame import DRUM, LIFTER_BASE, WALL_BASE, Collisions
 
 
 @dataclass(frozen=True)
@@ -95,6 +107,28 @@ class GrainChange:
             walls=np.zeros((m, nb, 2)),
             wall_records=np.zeros((m, nb, s.wall_records.shape[2]))))
 
+    def ended(self, rows: np.ndarray, step: int, codes: np.ndarray) -> Collisions:
+        """The contacts the grains of ``rows`` (table rows, about to break) have open, as events
+        that end at ``step`` (by table row; partner walls by ``codes`` (N, B), each boundary
+        slot's partner code), sorted by (i, j)."""
+        s = self.state
+        gone = np.zeros(len(s.grains), dtype=bool)
+        gone[rows] = True
+        p = s.pairs
+        pick = (gone[p.a] | gone[p.b]) & (p.records[:, EV_START] > 0.0)
+        wall_rows, slots = np.nonzero(gone[:, None] & (s.wall_records[:, :, EV_START] > 0.0))
+        i = np.concatenate([p.a[pick], wall_rows])
+        j = np.concatenate([p.b[pick], codes[wall_rows, slots]])
+        rec = np.concatenate([p.records[pick], s.wall_records[wall_rows, slots]])
+        order = np.lexsort((j, i))
+        i, j, rec = i[order], j[order], rec[order]
+        fields = {"vn": EV_VN, "vt": EV_VT, "x": EV_X, "y": EV_Y, "overlap": EV_OVERLAP,
+                  "fn": EV_FN, "e_n": EV_EN, "e_t": EV_ET}
+        return Collisions(i=i.astype(np.int32), j=j.astype(np.int32),
+                          start=(rec[:, EV_START] - 1.0).astype(np.int64),
+                          end=np.full(len(i), step, dtype=np.int64),
+                          **{name: rec[:, c].copy() for name, c in fields.items()})
+
     def result(self) -> GrainState:
         """The grains after the splits: the survivors in their order, then the pieces."""
         s = self.state
@@ -120,6 +154,24 @@ class GrainChange:
             walls=np.concatenate([s.walls[keep]] + [p.walls for p in parts]),
             wall_records=np.concatenate([s.wall_records[keep]]
                                         + [p.wall_records for p in parts]))
+
+
+def boundary_codes(sim: Any, position: np.ndarray) -> np.ndarray:
+    """(N, B) int: the partner code (tmill.frame) of each grain's boundary slots — the shell's
+    slots the drum, then the straight walls, then the lifter bar nearest the grain's angle
+    (the bars' own rule, boundaries/lifters.py) — for grains at ``position`` (N, 2) cm."""
+    spec = sim.spec
+    nb = max(1, spec.n_boundaries)
+    codes = np.full((len(position), nb), DRUM, dtype=np.int64)
+    for k in range(len(spec.walls)):
+        codes[:, spec.drum_slots + k] = WALL_BASE - k
+    if spec.has_lifters:
+        spacing = 2.0 * np.pi / spec.lifter_count
+        theta = sim.scene.schedule.drum_angle(sim.step)
+        phi = np.arctan2(position[:, 1], position[:, 0]) - theta - spec.lifter_centre
+        bar = np.floor(phi / spacing + 0.5).astype(np.int64) % spec.lifter_count
+        codes[:, nb - 1] = LIFTER_BASE - bar
+    return codes
 
 
 def capture(sim: Any) -> GrainState:
@@ -158,6 +210,9 @@ def load(sim: Any, new: GrainState) -> None:
     st, spec = sim._st, sim.spec
     g = new.grains
     st.load_grains(g.radius, g.mass, g.inertia, g.species)
+    # An empty old list: the build then carries nothing over from the previous grains (their
+    # springs and records are set from ``new`` below).
+    st.nb_start.fill(0)
     st.x_prev.from_numpy(sim._pad(new.x_prev))
     st.q.from_numpy(sim._pad(new.q, axis=1))
     sim._k.rebuild()
@@ -169,25 +224,32 @@ def load(sim: Any, new: GrainState) -> None:
     partner = slots[st.nb_list.to_numpy()[:length]]
     found, at = _find(new.pairs, owner, partner, n)
     if spec.history:
-        h = np.where(found[:, None], new.pairs.springs[at], 0.0)
+        h = _carried(new.pairs.springs, found, at)
         h = np.where((owner > partner)[:, None], -h, h)  # the slot's owner's relative
         _write_prefix(st.nb_hist, h)
         st.wall_hist.from_numpy(sim._pad(new.walls[slots]))
     if spec.collisions:
-        _write_prefix(st.nb_event, np.where(found[:, None], new.pairs.records[at], 0.0))
+        _write_prefix(st.nb_event, _carried(new.pairs.records, found, at))
         st.wall_event.from_numpy(sim._pad(new.wall_records[slots]))
+
+
+def _carried(values: np.ndarray, found: np.ndarray, at: np.ndarray) -> np.ndarray:
+    """Per listed slot: the pair's row of ``values`` where it had one, else zeros."""
+    out = np.zeros((len(found), values.shape[1]))
+    out[found] = values[at[found]]
+    return out
 
 
 def _find(pairs: PairValues, owner: np.ndarray, partner: np.ndarray,
           n: int) -> tuple[np.ndarray, np.ndarray]:
     """For each listed (owner, partner): whether ``pairs`` has it, and its row there."""
+    want = np.minimum(owner, partner).astype(np.int64) * n + np.maximum(owner, partner)
+    if len(pairs.a) == 0:
+        return np.zeros(len(want), dtype=bool), np.zeros(len(want), dtype=np.int64)
     keys = pairs.a.astype(np.int64) * n + pairs.b
     order = np.argsort(keys, kind="stable")
     sorted_keys = keys[order]
-    want = np.minimum(owner, partner).astype(np.int64) * n + np.maximum(owner, partner)
-    pos = np.clip(np.searchsorted(sorted_keys, want), 0, max(len(keys) - 1, 0))
-    if len(keys) == 0:
-        return np.zeros(len(want), dtype=bool), np.zeros(len(want), dtype=np.int64)
+    pos = np.minimum(np.searchsorted(sorted_keys, want), len(keys) - 1)
     return sorted_keys[pos] == want, order[pos]
 
 

@@ -69,8 +69,10 @@ class Simulation:
         self._arch, self._track = arch, track_dissipation
         from tmill.engine.grains import GrainTable
 
-        #: The grains held, sorted by id (they change only where grains break).
+        #: The grains held, sorted by id (they change only where grains break), and how many
+        #: times they changed.
         self.grains = GrainTable.of_scene(scene)
+        self.grain_changes = 0
         eng = scene.engine
         self._sizing = ListSizing.of(scene.n, eng.list_sizing, eng.list_headroom)
         if scene.breakage is not None:
@@ -110,6 +112,7 @@ class Simulation:
         from tmill.engine.regrain import load
 
         load(self, new)
+        self.grain_changes += 1
 
     @property
     def n(self) -> int:
@@ -297,7 +300,8 @@ class Simulation:
     def state(self) -> dict[str, np.ndarray]:
         """Numpy copies: ``position`` (N,2) cm, ``velocity`` (N,2) cm/s, ``angle`` (N,) rad,
         ``omega`` (N,) rad/s, ``radius`` (N,) cm, ``mass`` (N,) g, ``inertia`` (N,) g cm²,
-        ``pressure`` (N,) dyn (P_i = Σ F_N over all contacts at this state)."""
+        ``pressure`` (N,) dyn (P_i = Σ F_N over all contacts at this state), ``species``
+        (N,) int32 each grain's material."""
         q = self._in_scene_order(self._st.q.to_numpy(), axis=1)
         self._measure()
         inv_dt = 1.0 / self.scene.dt
@@ -311,6 +315,7 @@ class Simulation:
             "mass": g.mass.copy(),
             "inertia": g.inertia.copy(),
             "pressure": self._in_scene_order(self._st.pressure.to_numpy()),
+            "species": g.species.copy(),
         }
 
     def kinematics(self) -> tuple[np.ndarray, np.ndarray]:
@@ -396,6 +401,18 @@ class Simulation:
             breakages=broken,
             fines_mass=self.breaker.fines_mass if self.breaker is not None else None,
         )
+
+    def end_contacts(self, events: Collisions) -> None:
+        """Contacts that ended between kernel calls (``events`` by table row: grains about to
+        break): into the frames' record by stable id, where it is kept."""
+        if self._events is None or not self.scene.output.collisions or len(events) == 0:
+            return
+        ids = self.grains.ids
+        j = events.j
+        self._events.append(Collisions(**{
+            **{f: getattr(events, f) for f, _ in Collisions.FIELDS},
+            "i": ids[events.i].astype(np.int32),
+            "j": np.where(j >= 0, ids[np.maximum(j, 0)], j).astype(np.int32)}))
 
     def _drain_events(self) -> None:
         """Move the engine's ended contacts to the host after a kernel call: to the frames'

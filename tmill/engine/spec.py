@@ -171,6 +171,9 @@ def use_parallel(scene: Scene, arch: str) -> bool:
     eng = scene.engine
     if scene.breakage is not None:
         # The grain table changes between kernel calls; only the serial step follows it.
+        if arch != "cpu":
+            raise SceneError("breakage", "grains that break are stepped by the serial CPU "
+                             "step only; run with --arch cpu")
         if eng.parallel == "on":
             raise SceneError("engine.parallel", "grains that break ([breakage]) are stepped "
                              "by the serial step only; set engine.parallel = \"auto\" or "
@@ -273,8 +276,9 @@ def _breakage(scene: Scene) -> dict:
     if b is None:
         return {}
     cap = capacity_of(scene)
-    # Pieces below min_radius leave as fines: no grain is smaller.
-    radii = np.concatenate([scene.radius, np.full(cap - scene.n, b.min_radius)])
+    # Pieces below min_radius leave as fines: no grain is smaller (one slot at least taken at
+    # min_radius, so that the bound's smallest radius is it even at capacity 1).
+    radii = np.concatenate([scene.radius, np.full(max(1, cap - scene.n), b.min_radius)])
     return {"capacity": cap, "radii": radii, "impacts": b.model == "energy"}
 
 

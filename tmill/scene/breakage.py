@@ -11,6 +11,8 @@ from __future__ import annotations
 import math
 from typing import Any
 
+import numpy as np
+
 from tmill.errors import SceneError
 from tmill.scene.fragments import equal_fractions, normalised, placement_factor
 from tmill.scene.keys import MAX_FRAGMENTS, SECTIONS
@@ -100,8 +102,31 @@ def check_breakage(config: SceneConfig, where: str | None = None) -> None:
         raise SceneError("breakage.min_radius", f"{b.min_radius:g} cm is not below the largest "
                          f"grain radius ({rmax:g} cm): every piece would be a fine; make it "
                          "smaller", where)
+    _check_piece_dt(config, where)
     s = placement_factor(b.fragments)
     if s < MIN_PLACEMENT:
         raise SceneError(_PATH, f"{len(b.fragments)} pieces fit inside their parent only at "
                          f"{s:.3f} of their size (at least {MIN_PLACEMENT:g}); use fewer pieces "
                          "or less unequal fractions", where)
+
+
+def _check_piece_dt(config: SceneConfig, where: str | None) -> None:
+    """The time step must also hold for the lightest piece: one of radius ``min_radius`` at
+    the breaking material's density (pieces are never lighter: a piece keeps its share of
+    the parent's mass at a radius reduced by the placement, so its density only rises)."""
+    from tmill.scene.insertion import masses
+    from tmill.scene.timescales import check_dt
+
+    b = config.breakage
+    label = f" of pieces of breakage.min_radius = {b.min_radius:g} cm"
+    if not config.species:
+        g = config.grains
+        m, _ = masses(np.array([b.min_radius]), g.density, g.mass_model)
+        check_dt(config.contact, config.integrator, m, config.has_boundary, where, b.min_radius,
+                 g.mass_model, label)
+        return
+    for k, sp in enumerate(config.species):
+        if b.species in (None, sp.name):
+            m, _ = masses(np.array([b.min_radius]), sp.density, sp.mass_model)
+            check_dt(config.pair_contact(k, k), config.integrator, m, config.has_boundary,
+                     where, b.min_radius, sp.mass_model, label)

@@ -164,10 +164,12 @@ def max_stable_dt(contact: ContactSection, integrator: IntegratorSection, mass: 
 
 
 def check_dt(contact: ContactSection, integrator: IntegratorSection, mass: np.ndarray,
-             has_wall: bool, where: str | None, r_min: float, mass_model: str) -> None:
-    """Refuse a dt beyond the stability bound with one line naming a safe dt."""
+             has_wall: bool, where: str | None, r_min: float, mass_model: str,
+             label: str = "") -> None:
+    """Refuse a dt beyond the stability bound with one line naming a safe dt; ``label`` says
+    whose contact it is (e.g. " (pieces of …)")."""
     lim = _pair_dt(contact, integrator, min_meff(mass, has_wall), r_min, ROLL_FACTOR[mass_model])
-    _refuse(integrator, lim, "", where)
+    _refuse(integrator, lim, label, where)
 
 
 def _floor3(x: float) -> float:
