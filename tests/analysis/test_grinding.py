@@ -249,11 +249,10 @@ def test_trapezoid_matches_numpy():
 # -- the run adapter, the summary and the figures -------------------------------------------------
 class FakeRun:
     """The RunFile API of a variable run (docs of tmill.frame.Frame and Breakages): frames with
-    ids, radius, mass and fines; ``breakages(start, stop)`` the events of frames start..stop−1.
-    ``shrink``: the frames show the pieces at this fraction of their size (still growing)."""
+    ids, radius, mass and fines; ``breakages(start, stop)`` the events of frames start..stop−1."""
 
-    def __init__(self, h: GrindingHistory, shrink: float = 1.0, variable: bool = True) -> None:
-        self.h, self.shrink, self.variable, self.path = h, shrink, variable, "fake.h5"
+    def __init__(self, h: GrindingHistory, variable: bool = True) -> None:
+        self.h, self.variable, self.path = h, variable, "fake.h5"
         self.n_frames = len(h.time)
         self.time = h.time
         self.scene = SimpleNamespace(breakage=SimpleNamespace(min_radius=R_MIN),
@@ -261,7 +260,7 @@ class FakeRun:
 
     def frame(self, k: int) -> Frame:
         h = self.h
-        r = np.where(h.ids[k] >= 2000, self.shrink, 1.0) * h.radius[k]
+        r = h.radius[k]
         n = len(r)
         return Frame(step=k, time=float(h.time[k]), position=np.zeros((n, 2)), radius=r,
                      pressure=np.zeros(n), contacts=Contacts.empty(), mass=h.mass[k],
@@ -278,9 +277,9 @@ class FakeRun:
         return Breakages(**out)
 
 
-def test_a_run_gives_the_history_result_and_classes_pieces_at_full_size(stochastic):
+def test_a_run_gives_the_history_result(stochastic):
     h, g = stochastic
-    got = GrindingAnalysis.of(FakeRun(h, shrink=0.8))  # growing pieces would drop a class
+    got = GrindingAnalysis.of(FakeRun(h))
     np.testing.assert_allclose(got.classes.edges, g.classes.edges, rtol=1e-12)
     np.testing.assert_allclose(got.distribution.mass, g.distribution.mass, rtol=1e-12)
     np.testing.assert_allclose(got.rates.rate, g.rates.rate, rtol=1e-12)

@@ -59,3 +59,14 @@ def test_no_power_curves_without_a_second_parameter(tmp_path):
     rows = [r for r in rows_over_lifters() if r["mill.lifters.count"] == "8"]
     names = [p.name for p in draw_study_plots(rows, tmp_path)]
     assert "power_curves.png" not in names
+
+
+def test_grinding_plot_only_for_runs_whose_grains_break(tmp_path):
+    rows = [r for r in rows_over_lifters() if r["mill.lifters.count"] == "0"]
+    assert "grinding.png" not in [p.name for p in draw_study_plots(rows, tmp_path / "a")]
+    for k, r in enumerate(rows):
+        r.update({"grinding.events": str(10 * (k + 1)), "grinding.rate_top": str(0.01 * k),
+                  "grinding.rate_top_err": str(0.002), "grinding.events_per_revolution":
+                  str(3.0 + k)})
+    paths = draw_study_plots(rows, tmp_path / "b", title="grinding")
+    assert paths[-1].name == "grinding.png" and paths[-1].stat().st_size > 5000

@@ -36,16 +36,16 @@ This module measures them from a run's frames and breakage events (numpy only):
   class, and the cumulative count per frame.
 
 The summary reports the event-based S_i as ``rate`` (the text's "S_i" line) and the fit as
-``rate_fit`` ("fit" on the same line); the figures draw both. Pieces are classed by their full
-size (the events' piece radius and mass), as the engine places them reduced and grows them.
-Units cgs: cm, s, g; rates 1/s.
+``rate_fit`` ("fit" on the same line); the figures draw both. Pieces are classed by the radius
+they are simulated at (placed inside the parent: tmill.scene.fragments), the radius the frames
+and the events record. Units cgs: cm, s, g; rates 1/s.
 """
 
 from __future__ import annotations
 
 import math
 import os
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -122,9 +122,9 @@ class SizeClasses:
 class GrindingHistory:
     """The input of :func:`grinding`: F analysed frames and the E breakage events between them.
 
-    Per frame f: ``time`` (F,) s, ``ids``, ``radius`` (cm, full size), ``mass`` (g) of its
-    grains (tuples of (N_f,) arrays), ``fines_mass`` (F,) g cumulative; ``events`` the events
-    after frame 0 and by frame F−1, parent radius and mass at full size; ``event_frame`` (E,)
+    Per frame f: ``time`` (F,) s, ``ids``, ``radius`` (cm), ``mass`` (g) of its grains (tuples
+    of (N_f,) arrays), ``fines_mass`` (F,) g cumulative; ``events`` the events after frame 0
+    and by frame F−1; ``event_frame`` (E,)
     the frame (1..F−1) by which each had happened; ``omega`` the drum's rad/s (0: no drum)."""
 
     time: np.ndarray
@@ -359,6 +359,12 @@ def grinding(h: GrindingHistory, classes: SizeClasses) -> Grinding:
 
 
 # -- a run ----------------------------------------------------------------------------------------
+def grinding_accumulator() -> GrindingAnalysis:
+    """A :class:`GrindingAnalysis` for :class:`~tmill.analysis.statistics.RunStatistics`'s
+    ``extra``, silent on a run whose grains do not break (its summary is then unchanged)."""
+    return GrindingAnalysis(GrindingOptions(required=False))
+
+
 @dataclass(frozen=True)
 class GrindingOptions:
     """``ratio`` of the geometric radius classes (default √2), or explicit ``edges`` (cm,
@@ -377,46 +383,25 @@ def grinding_applies(run: Any) -> bool:
                                                              None) is not None
 
 
-def _full_size(parts: Breakages) -> dict[int, tuple[float, float]]:
-    """id → (full radius cm, mass g) of every piece in ``parts``."""
-    keep = np.asarray(parts.piece_id) >= 0
-    return {int(i): (float(r), float(m)) for i, r, m in
-            zip(parts.piece_id[keep], parts.piece_radius[keep], parts.piece_mass[keep],
-                strict=True)}
-
-
-def _at_full_size(ids: np.ndarray, radius: np.ndarray, mass: np.ndarray,
-                  full: dict[int, tuple[float, float]]) -> tuple[np.ndarray, np.ndarray]:
-    r, m = np.array(radius, dtype=np.float64), np.array(mass, dtype=np.float64)
-    for k, i in enumerate(np.asarray(ids)):
-        if int(i) in full:
-            r[k], m[k] = full[int(i)]
-    return r, m
-
-
 def history_of(run: Any, frames: np.ndarray) -> GrindingHistory:
     """The :class:`GrindingHistory` of the analysed ``frames`` (F,) of a variable ``run``
     (``frame(k)`` with ``ids``, ``radius``, ``mass``, ``fines_mass``; ``breakages(start,
-    stop)``): the events between consecutive analysed frames, pieces at full size."""
+    stop)``): the events between consecutive analysed frames."""
     frames = np.asarray(frames, dtype=np.int64)
     parts = [run.breakages(int(a) + 1, int(b) + 1) for a, b in zip(frames[:-1], frames[1:],
                                                                     strict=True)]
     events = Breakages.concat(parts)
-    full = _full_size(Breakages.concat([run.breakages(0, int(frames[0]) + 1), events]))
     time, ids, radius, mass, fines = [], [], [], [], []
     for k in frames:
         fr = run.frame(int(k))
         if fr.ids is None or fr.mass is None or fr.fines_mass is None:
             raise RunFileError(f"{getattr(run, 'path', 'run')}: frame {k} lacks grain ids, "
                                "masses or fines: not a run with breakage")
-        r, m = _at_full_size(fr.ids, fr.radius, fr.mass, full)
         time.append(fr.time)
         ids.append(np.asarray(fr.ids, dtype=np.int64))
-        radius.append(r)
-        mass.append(m)
+        radius.append(np.asarray(fr.radius, dtype=np.float64))
+        mass.append(np.asarray(fr.mass, dtype=np.float64))
         fines.append(fr.fines_mass)
-    pr, pm = _at_full_size(events.parent, events.parent_radius, events.parent_mass, full)
-    events = replace(events, parent_radius=pr, parent_mass=pm)
     which = np.repeat(np.arange(1, len(frames)), [len(p) for p in parts]).astype(np.int64)
     mill = run.scene.mill
     return GrindingHistory(time=np.array(time), ids=tuple(ids), radius=tuple(radius),
@@ -523,7 +508,19 @@ def grinding_summary(g: Grinding) -> dict[str, Any]:
         "top_class_fraction": d.top_fraction.tolist(),
         "fines_fraction": d.fines_fraction.tolist(), "events_cumulative": e.cumulative.tolist(),
         "mass_total": d.total.tolist(), "notes": list(g.notes),
+        # Scalars for a study's results table: the top class's S and the product at the end.
+        "rate_top": _first(r.rate), "rate_top_err": _first(r.rate_err),
+        "median_radius_first": _first(d.median), "median_radius_last": _last(d.median),
+        "fines_fraction_last": _last(d.fines_fraction),
     }
+
+
+def _first(a: np.ndarray) -> float | None:
+    return float(a[0]) if len(a) else None
+
+
+def _last(a: np.ndarray) -> float | None:
+    return float(a[-1]) if len(a) else None
 
 
 def _num(v: Any, spec: str = ".3g") -> str:

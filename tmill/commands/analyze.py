@@ -108,9 +108,9 @@ def liner_wear(args: argparse.Namespace):
 def grinding_analysis():
     """A :class:`~tmill.analysis.grinding.GrindingAnalysis`, silent on a run whose grains do not
     break (its summary and figures are then unchanged)."""
-    from tmill.analysis.grinding import GrindingAnalysis, GrindingOptions
+    from tmill.analysis.grinding import grinding_accumulator
 
-    return GrindingAnalysis(GrindingOptions(required=False))
+    return grinding_accumulator()
 
 
 def chain_rule(args: argparse.Namespace) -> ChainRule:

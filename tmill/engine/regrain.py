@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from tmill.engine.grains import GrainTable
+from tmill.engine.prefix import read_prefix, write_prefix
 from tmill.engine.state import (
     EV_EN,
     EV_ET,
@@ -182,11 +183,11 @@ def capture(sim: Any) -> GrainState:
     start = st.nb_start.to_numpy()[: n + 1]
     length = int(start[-1])
     owner = slots[np.repeat(np.arange(n), np.diff(start))]
-    partner = slots[st.nb_list.to_numpy()[:length]]
+    partner = slots[read_prefix(st.nb_list, length)]
     flip = owner > partner
-    springs = (st.nb_hist.to_numpy()[:length] if spec.history else np.zeros((length, 2)))
+    springs = read_prefix(st.nb_hist, length) if spec.history else np.zeros((length, 2))
     springs = np.where(flip[:, None], -springs, springs)  # as the lower index's
-    records = st.nb_event.to_numpy()[:length] if spec.collisions else np.zeros((length, 1))
+    records = read_prefix(st.nb_event, length) if spec.collisions else np.zeros((length, 1))
     nb = max(1, spec.n_boundaries)
     walls = order(st.wall_hist.to_numpy()) if spec.history else np.zeros((n, nb, 2))
     wall_records = (order(st.wall_event.to_numpy()) if spec.collisions
@@ -221,15 +222,15 @@ def load(sim: Any, new: GrainState) -> None:
     start = st.nb_start.to_numpy()[: n + 1]
     length = int(start[-1])
     owner = slots[np.repeat(np.arange(n), np.diff(start))]
-    partner = slots[st.nb_list.to_numpy()[:length]]
+    partner = slots[read_prefix(st.nb_list, length)]
     found, at = _find(new.pairs, owner, partner, n)
     if spec.history:
         h = _carried(new.pairs.springs, found, at)
         h = np.where((owner > partner)[:, None], -h, h)  # the slot's owner's relative
-        _write_prefix(st.nb_hist, h)
+        write_prefix(st.nb_hist, h)
         st.wall_hist.from_numpy(sim._pad(new.walls[slots]))
     if spec.collisions:
-        _write_prefix(st.nb_event, _carried(new.pairs.records, found, at))
+        write_prefix(st.nb_event, _carried(new.pairs.records, found, at))
         st.wall_event.from_numpy(sim._pad(new.wall_records[slots]))
 
 
@@ -251,10 +252,3 @@ def _find(pairs: PairValues, owner: np.ndarray, partner: np.ndarray,
     sorted_keys = keys[order]
     pos = np.minimum(np.searchsorted(sorted_keys, want), len(keys) - 1)
     return sorted_keys[pos] == want, order[pos]
-
-
-def _write_prefix(field: Any, rows: np.ndarray) -> None:
-    """The first rows of a per-slot field set to ``rows`` (the rest kept)."""
-    a = field.to_numpy()
-    a[: len(rows)] = rows
-    field.from_numpy(a)

@@ -4,6 +4,8 @@
 - ``power_curves.png`` (with a varied parameter besides Ω): the same power draw (erg/s) as one
   coloured curve per value of that parameter, each with its peak (a parabola through the
   largest point and its neighbours, :func:`tmill.studies.peaks.parabola_peak`);
+- ``grinding.png`` (runs whose grains break): the top size class's specific breakage rate S₁
+  (1/s, counting errors) and the breakage events per revolution against Ω/Ω_c;
 - ``angles.png``: centre-of-mass angle and dynamic angle of repose against the Froude number;
 - ``regimes.png``: regime map — the measured regime of each run against Fr next to the bands
   Mellmann (2001) expects for a gripping wall, and the classification criteria against Fr with
@@ -26,6 +28,8 @@ from tmill.studies.peaks import Peak, parabola_peak
 
 #: Keys that are the x axis or replica seeds, never a series.
 AXIS_KEYS = ("mill.omega", "grains.seed")
+#: Line styles of the series of one plot, in turn (their markers are coloured by regime).
+LINE_STYLES = ("-", "--", ":", "-.")
 #: Columns of results.csv that are not overrides (the rest, before "omega", are).
 _FIRST_DERIVED = "omega"
 
@@ -300,10 +304,43 @@ def regime_figure(rows: Sequence[dict[str, Any]], title: str = ""):
     return fig
 
 
+def grinding_figure(rows: Sequence[dict[str, Any]], title: str = ""):
+    """S₁ of the top size class (1/s) and breakage events per revolution against Ω/Ω_c, one
+    line per series, markers coloured by regime."""
+    fig = _figure((8.5, 3.6))
+    axes = fig.subplots(1, 2)
+    present = set()
+    panels = (("grinding.rate_top", "grinding.rate_top_err", "S₁, top size class (1/s)"),
+              ("grinding.events_per_revolution", None, "breakage events per revolution"))
+    for ax, (key, err, ylabel) in zip(axes, panels, strict=True):
+        for k, (label, group) in enumerate(_groups(rows)):
+            g = _sorted(group, "omega_over_omega_c")
+            x = [_num(r, "omega_over_omega_c") for r in g]
+            y = [_num(r, key) for r in g]
+            e = [_num(r, err) if err else 0.0 for r in g]
+            ax.errorbar(x, y, yerr=[0.0 if math.isnan(v) else v for v in e], color="0.45",
+                        ls=LINE_STYLES[k % len(LINE_STYLES)], lw=1, capsize=2, zorder=1,
+                        label=(label or None) if ax is axes[0] else None)
+            for r, xi, yi in zip(g, x, y, strict=True):
+                reg = str(r.get("regime") or "unknown")
+                present.add(reg)
+                ax.plot(xi, yi, "o", color=regimes.COLOURS.get(reg, "k"), ms=5, zorder=2)
+        ax.axvline(1.0, color="k", ls=":", lw=0.8)
+        ax.set_xlabel("Ω / Ω_c")
+        ax.set_ylabel(ylabel)
+        ax.set_ylim(bottom=0)
+    _regime_legend(axes[0], sorted(present), loc="upper left")
+    fig.suptitle(f"{title}: grinding rate" if title else "grinding rate", fontsize=9)
+    if any(label for label, _ in _groups(rows)):
+        fig.legend(fontsize=7, loc="outside lower center")
+    return fig
+
+
 def draw_study_plots(rows: Sequence[dict[str, Any]], directory: str | Path,
                      title: str = "") -> list[Path]:
-    """Write power.png, angles.png and regimes.png for the complete rows (and power_curves.png
-    when a parameter besides Ω varies); returns the paths."""
+    """Write power.png, angles.png and regimes.png for the complete rows (power_curves.png
+    when a parameter besides Ω varies, grinding.png when the grains break); returns the
+    paths."""
     rows = [r for r in rows if r.get("status") == "complete"]
     if not rows:
         return []
@@ -316,6 +353,8 @@ def draw_study_plots(rows: Sequence[dict[str, Any]], directory: str | Path,
     plots = [("power", power_figure), ("angles", angles_figure), ("regimes", regime_figure)]
     if series_keys(rows):
         plots.insert(1, ("power_curves", power_curves_figure))
+    if any(math.isfinite(_num(r, "grinding.events")) for r in rows):
+        plots.append(("grinding", grinding_figure))
     for name, make in plots:
         fig = make(rows, title)
         p = d / f"{name}.png"

@@ -39,6 +39,10 @@ SUMMARY_COLUMNS = (
     "charge.toe_angle_deg", "charge.shoulder_angle_deg", "charge.repose_angle_deg",
     "charge.bed_expansion", "charge.flight_fraction",
     "charge.impact_angle_deg", "charge.impact_on_shell_fraction",
+    # Runs whose grains break (docs/comminution.md, "The grinding curve"); empty otherwise.
+    "grinding.events", "grinding.events_per_revolution", "grinding.rate_top",
+    "grinding.rate_top_err", "grinding.median_radius_first", "grinding.median_radius_last",
+    "grinding.fines_fraction_last",
 )
 DERIVED_COLUMNS = ("omega", "omega_c", "omega_over_omega_c", "froude", "regime",
                    "expected_regimes")

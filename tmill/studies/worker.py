@@ -46,11 +46,12 @@ def analyse_run(path: str | os.PathLike) -> dict[str, Any]:
     """The per-run analysis of a study: ``{"summary": RunStatistics summary, "regime": metrics
     of tmill.studies.regimes plus "regime"}`` (JSON-ready; cgs units, angles in degrees).
     numpy/h5py only."""
+    from tmill.analysis.grinding import grinding_accumulator
     from tmill.analysis.statistics import RunStatistics
     from tmill.analysis.summary import json_ready
     from tmill.io.runfile import RunFile
 
-    summary = RunStatistics().compute(path).summary()
+    summary = RunStatistics(extra=[grinding_accumulator()]).compute(path).summary()
     with RunFile(path) as rf:
         metrics = regimes.measure(rf)
         mill = rf.scene.mill
