@@ -24,13 +24,18 @@ grain had open end with it, at the check's step, as recorded events. cgs units.
 from __future__ import annotations
 
 import dataclasses
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from tmill.engine.grains import GrainTable
 from tmill.engine.triggers import Every
 from tmill.frame import Breakages, Collisions
+
+if TYPE_CHECKING:
+    from tmill.engine.regrain import GrainChange
+    from tmill.engine.simulation import Operation, Simulation
+    from tmill.fracture import ImpactFracture
 
 #: Streams of the scene's seed used here (the insertion uses the seed alone).
 _CHECK, _PIECES, _STRENGTH = 0xB4EA, 0xF4A6, 0x57E6
@@ -39,7 +44,7 @@ _CHECK, _PIECES, _STRENGTH = 0xB4EA, 0xF4A6, 0x57E6
 class Breaker:
     """The breakage process of one simulation; ``operation()`` is its check."""
 
-    def __init__(self, sim: Any) -> None:
+    def __init__(self, sim: Simulation) -> None:
         from tmill import fracture
 
         scene = sim.scene
@@ -70,7 +75,7 @@ class Breaker:
             g = sim.grains
             sim.grains = g.with_strength(self._strength(g))
 
-    def operation(self):
+    def operation(self) -> Operation:
         from tmill.engine.simulation import Operation
 
         return Operation(Every(self.every, start=self.start), self.check, "breakage")
@@ -120,7 +125,7 @@ class Breaker:
         self._marked = {int(i) for i in g.ids[marked]}
         self.sim.grains = g.with_strength(strength)
 
-    def _broken(self, sim: Any) -> np.ndarray:
+    def _broken(self, sim: Simulation) -> np.ndarray:
         """Table rows of the grains that break at this check, ascending."""
         g = sim.grains
         model = self.section.model
@@ -140,7 +145,7 @@ class Breaker:
         return np.nonzero(hit & self._may_break(g))[0]
 
     # -- the event ---------------------------------------------------------------------------
-    def check(self, sim: Any) -> None:
+    def check(self, sim: Simulation) -> None:
         rows = self._broken(sim)
         if rows.size == 0:
             return
@@ -156,11 +161,12 @@ class Breaker:
             change = GrainChange(dataclasses.replace(change.state, grains=sim.grains),
                                  sim.scene.dt)
         record = self._pieces(sim, change, rows)
-        sim.replace_grains(change.result())
+        sim.replace_grains(change.result(self._strength if self.section.model == "energy"
+                                         else None))
         self._marked &= {int(i) for i in sim.grains.ids}  # the broken grains' marks go
         self._pending.append(record)
 
-    def _pieces(self, sim: Any, change: Any, rows: np.ndarray) -> Breakages:
+    def _pieces(self, sim: Simulation, change: GrainChange, rows: np.ndarray) -> Breakages:
         """Break the grains of ``rows`` in ``change``; their record."""
         from tmill.scene.fragments import kinetic_energy_change, place_fragments
 
@@ -188,8 +194,6 @@ class Breaker:
             for name, values in (("piece_event", np.full(len(keep), e)), ("piece_id", ids),
                                  ("piece_radius", p.placed_radius), ("piece_mass", p.mass)):
                 cols[name].extend(values)
-        if b.model == "energy":
-            change.strength = self._strength
         return Breakages(**{name: np.asarray(cols[name], dtype=t) for name, t in
                             Breakages.EVENT_FIELDS + Breakages.PIECE_FIELDS})
 
@@ -230,7 +234,7 @@ def _rounds(grain: np.ndarray) -> list[np.ndarray]:
 
 
 def _incidences(events: Collisions, mass: np.ndarray, stiffness: np.ndarray,
-                model: Any) -> tuple[np.ndarray, np.ndarray]:
+                model: ImpactFracture) -> tuple[np.ndarray, np.ndarray]:
     """Each impact's grains (table rows, (K,)) and their specific energies (erg/g, (K,)), in
     the events' order, grain i before grain j: the impact energy ½ m_eff v_n² (or the
     dissipated e_n + e_t) split between the two grains as ``model.split`` says —

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -33,6 +33,10 @@ from tmill.engine.state import (
 from tmill.errors import SimulationError
 from tmill.frame import DRUM, LIFTER_BASE, WALL_BASE, Collisions
 
+if TYPE_CHECKING:
+    from tmill.engine.simulation import Simulation
+    from tmill.scene.fragments import Fragments
+
 
 @dataclass(frozen=True)
 class PairValues:
@@ -44,6 +48,11 @@ class PairValues:
     b: np.ndarray
     springs: np.ndarray
     records: np.ndarray
+
+
+#: A grain state's pairs where it has none (the pieces, before their first list).
+NO_PAIRS = PairValues(a=np.zeros(0, np.int64), b=np.zeros(0, np.int64),
+                      springs=np.zeros((0, 2)), records=np.zeros((0, 1)))
 
 
 @dataclass(frozen=True)
@@ -67,11 +76,9 @@ class GrainChange:
         self.state, self.dt = state, dt
         self._removed: list[int] = []
         self._added: list[GrainState] = []
-        #: Gives pieces their fracture energy (the impact criterion), else None.
-        self.strength: Callable[[GrainTable], np.ndarray] | None = None
 
     @classmethod
-    def from_sim(cls, sim: Any) -> GrainChange:
+    def from_sim(cls, sim: Simulation) -> GrainChange:
         return cls(capture(sim), sim.scene.dt)
 
     def position(self, k: int) -> np.ndarray:
@@ -83,7 +90,7 @@ class GrainChange:
     def spin(self, k: int) -> float:
         return float(self.state.q[1, k, 2] / self.dt)
 
-    def split(self, k: int, pieces: Any, keep: np.ndarray, ids: np.ndarray) -> None:
+    def split(self, k: int, pieces: Fragments, keep: np.ndarray, ids: np.ndarray) -> None:
         """Grain ``k`` (table row) leaves; the pieces where ``keep`` holds join with ``ids``:
         each moves with its velocity and spin, keeps the parent's higher derivatives (its
         rigid-body acceleration) and the parent's angle; its radius is the one it was placed
@@ -104,7 +111,7 @@ class GrainChange:
         nb = s.walls.shape[1]
         self._added.append(GrainState(
             grains=table, q=q, x_prev=pieces.positions[keep].copy(),
-            pairs=s.pairs,
+            pairs=NO_PAIRS,
             walls=np.zeros((m, nb, 2)),
             wall_records=np.zeros((m, nb, s.wall_records.shape[2]))))
 
@@ -130,8 +137,9 @@ class GrainChange:
                           end=np.full(len(i), step, dtype=np.int64),
                           **{name: rec[:, c].copy() for name, c in fields.items()})
 
-    def result(self) -> GrainState:
-        """The grains after the splits: the survivors in their order, then the pieces."""
+    def result(self, strength: Callable[[GrainTable], np.ndarray] | None = None) -> GrainState:
+        """The grains after the splits: the survivors in their order, then the pieces, given
+        their fracture energies by ``strength`` (the impact criterion; else NaN)."""
         s = self.state
         n = len(s.grains)
         keep = np.ones(n, dtype=bool)
@@ -143,10 +151,10 @@ class GrainChange:
         grains = s.grains.take(keep)
         for part in self._added:
             table = part.grains
-            if self.strength is not None:
-                table = table.with_strength(self.strength(table))
+            if strength is not None:
+                table = table.with_strength(strength(table))
             grains = grains.append(table)
-        parts = [part for part in self._added]
+        parts = self._added
         return GrainState(
             grains=grains,
             q=np.concatenate([s.q[:, keep]] + [p.q for p in parts], axis=1),
@@ -157,7 +165,7 @@ class GrainChange:
                                         + [p.wall_records for p in parts]))
 
 
-def boundary_codes(sim: Any, position: np.ndarray) -> np.ndarray:
+def boundary_codes(sim: Simulation, position: np.ndarray) -> np.ndarray:
     """(N, B) int: the partner code (tmill.frame) of each grain's boundary slots — the shell's
     slots the drum, then the straight walls, then the lifter bar nearest the grain's angle
     (the bars' own rule, boundaries/lifters.py) — for grains at ``position`` (N, 2) cm."""
@@ -175,7 +183,7 @@ def boundary_codes(sim: Any, position: np.ndarray) -> np.ndarray:
     return codes
 
 
-def capture(sim: Any) -> GrainState:
+def capture(sim: Simulation) -> GrainState:
     """The state of ``sim``'s grains in table order, its listed pairs keyed by grain."""
     st, spec, n = sim._st, sim.spec, sim.n
     order = sim._in_scene_order
@@ -199,7 +207,7 @@ def capture(sim: Any) -> GrainState:
         walls=walls, wall_records=wall_records)
 
 
-def load(sim: Any, new: GrainState) -> None:
+def load(sim: Simulation, new: GrainState) -> None:
     """Continue ``sim`` with the grains of ``new`` (see the module docstring)."""
     n, cap = len(new.grains), sim.spec.n
     if n > cap:

@@ -14,7 +14,7 @@ import hashlib
 import json
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
@@ -22,6 +22,9 @@ from tmill import runtime
 from tmill.errors import SimulationError
 from tmill.frame import Collisions, Contacts, Frame
 from tmill.scene import Scene
+
+if TYPE_CHECKING:
+    from tmill.engine.regrain import GrainState
 
 
 class Trigger(Protocol):
@@ -107,12 +110,17 @@ class Simulation:
             self.breaker = Breaker(self)
             self.operations.append(self.breaker.operation())
 
-    def replace_grains(self, new: Any) -> None:
+    def replace_grains(self, new: GrainState) -> None:
         """Continue with other grains (``regrain.GrainState``: grains that broke)."""
         from tmill.engine.regrain import load
 
         load(self, new)
         self.grain_changes += 1
+
+    @property
+    def digest(self) -> str:
+        """The scene's :func:`scene_digest`: a checkpoint only resumes the run it came from."""
+        return scene_digest(self.scene)
 
     @property
     def n(self) -> int:
@@ -474,93 +482,17 @@ class Simulation:
 
     # -- checkpoints -------------------------------------------------------------------------
     def checkpoint(self) -> dict[str, Any]:
-        """Everything needed to continue bitwise identically (numpy arrays and numbers).
+        """Everything needed to continue bitwise identically (numpy arrays and numbers;
+        engine/checkpointing.py)."""
+        from tmill.engine.checkpointing import take_checkpoint
 
-        Per-grain arrays are in the scene's grain order; ``slots`` is the engine's storage order
-        (slot k holds grain ``slots[k]``), which the force summation order depends on."""
-        st = self._st
-        ckpt = {
-            "step": self.step,
-            "q": self._in_scene_order(st.q.to_numpy(), axis=1),
-            "x_ref": self._in_scene_order(st.x_ref.to_numpy()),
-            "x_prev": self._in_scene_order(st.x_prev.to_numpy()),
-            "slots": self._slots(),
-            "digest": scene_digest(self.scene),
-            **{f"acc_{k}": v for k, v in st.accumulators().items()},
-        }
-        length = int(st.nb_start[self.n])
-        if self.spec.history:
-            # By slot, as the restored list is slot for slot this one.
-            ckpt["springs_list"] = st.nb_hist.to_numpy()[:length]
-            ckpt["springs_walls"] = st.wall_hist.to_numpy()
-        if self._events is not None:
-            ckpt["events_list"] = st.nb_event.to_numpy()[:length]
-            ckpt["events_walls"] = st.wall_event.to_numpy()
-            pending = self._events.pending()
-            ckpt.update({f"events_{name}": getattr(pending, name)
-                         for name, _ in Collisions.FIELDS})
-        if self.spec.wear_bins:
-            ckpt["wear"] = st.wear.to_numpy()
-        if self.breaker is not None:
-            ckpt.update(self.grains.to_checkpoint())
-            ckpt.update(self.breaker.to_checkpoint())
-        return ckpt
+        return take_checkpoint(self)
 
     def restore(self, ckpt: dict[str, Any]) -> None:
-        if str(ckpt["digest"]) != scene_digest(self.scene):
-            raise SimulationError("checkpoint belongs to another scene or seed", 0, -1, 0.0)
-        if "x_prev" not in ckpt or "slots" not in ckpt:
-            raise SimulationError("checkpoint was written by an older tmill; run again without "
-                                  "--resume", 0, -1, 0.0)
-        if self.breaker is not None:
-            from tmill.engine.grains import GrainTable
+        """Continue from ``ckpt`` (of this scene: its digest must match)."""
+        from tmill.engine.checkpointing import restore_checkpoint
 
-            self.grains = GrainTable.from_checkpoint(ckpt)
-            self.breaker.from_checkpoint(ckpt)
-        if self._sizing.measured:
-            self._fit_list(np.asarray(ckpt["x_ref"]))
-        st = self._st
-        slots = np.asarray(ckpt["slots"], dtype=np.int32)
-        g = self.grains
-        st.load_grains(g.radius, g.mass, g.inertia, g.species, ident=slots)
-        q = np.array(ckpt["q"], dtype=np.float64)
-        # The Verlet list is a deterministic function of the slot order and the positions it
-        # was built from: rebuild it from x_ref, keeping the checkpoint's slots, so the force
-        # summation order matches the interrupted run.
-        q_build = q[:, slots]
-        q_build[0, :, :2] = np.asarray(ckpt["x_ref"])[slots]
-        st.x_prev.from_numpy(self._pad(np.array(ckpt["x_prev"], dtype=np.float64)[slots]))
-        st.q.from_numpy(self._pad(q_build, axis=1))
-        self._k.rebuild(keep_slots=True)
-        st.q.from_numpy(self._pad(q[:, slots], axis=1))
-        if self.spec.history:
-            if "springs_list" not in ckpt:
-                raise SimulationError("checkpoint has no contact springs (written for another "
-                                      "contact.model); run again without --resume", 0, -1, 0.0)
-            springs = st.nb_hist.to_numpy()
-            length = len(ckpt["springs_list"])
-            springs[:length] = ckpt["springs_list"]
-            st.nb_hist.from_numpy(springs)
-            st.wall_hist.from_numpy(np.asarray(ckpt["springs_walls"], dtype=np.float64))
-        if self._events is not None:
-            self._restore_events(ckpt)
-        if self.spec.wear_bins:
-            st.wear.from_numpy(np.asarray(ckpt["wear"], dtype=np.float64))
-        st.set_accumulators({k: ckpt[f"acc_{k}"].item() if hasattr(ckpt[f"acc_{k}"], "item")
-                             else ckpt[f"acc_{k}"] for k in st.ACCUMULATORS})
-        self.step = int(ckpt["step"])
-
-    def _restore_events(self, ckpt: dict[str, Any]) -> None:
-        if "events_list" not in ckpt:
-            raise SimulationError("checkpoint has no contact records (written without "
-                                  "output.collisions); run again without --resume", 0, -1, 0.0)
-        st = self._st
-        records = st.nb_event.to_numpy()
-        records[: len(ckpt["events_list"])] = ckpt["events_list"]
-        st.nb_event.from_numpy(records)
-        st.wall_event.from_numpy(np.asarray(ckpt["events_walls"], dtype=np.float64))
-        self._events.load(Collisions(**{name: np.asarray(ckpt[f"events_{name}"], dtype=t)
-                                        for name, t in Collisions.FIELDS}))
+        restore_checkpoint(self, ckpt)
 
     def close(self) -> None:
         """Free the Taichi fields (the object is unusable afterwards)."""
