@@ -51,6 +51,15 @@ def scene(model="haff_werner", pressure=2500.0, fragments="2", extra="", gamma_t
                                                  gamma_t=gamma_t)))
 
 
+def impact_scene(e_inf=150.0):
+    """The drum with static friction, breaking by impact (weak: e_inf erg/g), with damage:
+    the engine records contact events. One compiled engine for the tests that use it."""
+    d = scene(model="hooke_history", gamma_t=400.0).to_dict()
+    d["breakage"] = {"model": "energy", "e_inf": e_inf, "damage": True, "fragments": 2,
+                     "min_radius": 0.03, "check_interval": 0.005}
+    return d
+
+
 def momenta(s):
     """Linear momentum (2,) g cm/s and angular momentum about the origin, g cm²/s."""
     m, x, v = s["mass"], s["position"], s["velocity"]
@@ -134,7 +143,7 @@ def test_the_pieces_kinetic_energy_changes_only_by_the_spin_redistribution(broke
 def test_two_runs_and_a_resumed_run_are_bitwise_identical():
     from tmill.engine.simulation import Simulation
 
-    sc = scene(model="hooke_history", gamma_t=400.0)
+    sc = load_scene(impact_scene())
     a = Simulation(sc)
     a.run(time=0.26)
     ckpt = a.checkpoint()
@@ -158,13 +167,20 @@ def test_two_runs_and_a_resumed_run_are_bitwise_identical():
         s.close()
 
 
-def test_outgrowing_the_capacity_is_one_line():
-    from tmill.engine.simulation import Simulation
+def test_outgrowing_the_capacity_is_one_line(broken_run):
+    """More grains than slots: refused in one line naming the key, the simulation untouched."""
+    import dataclasses
 
-    sim = Simulation(scene(pressure=500.0, fragments="4", extra="capacity = 1.05"))
-    with pytest.raises(SimulationError, match="breakage.capacity"):
-        sim.run(time=0.3)
-    sim.close()
+    from tmill.engine.regrain import capture
+
+    sim = broken_run[0]
+    state = capture(sim)
+    too_many = dataclasses.replace(state, grains=state.grains.take(np.zeros(sim.spec.n + 1,
+                                                                            dtype=int)))
+    n = sim.n
+    with pytest.raises(SimulationError, match="breakage.capacity") as err:
+        sim.replace_grains(too_many)
+    assert "\n" not in str(err.value) and sim.n == n
 
 
 def test_open_contacts_of_broken_grains_end_as_events_and_the_ledger_closes():
@@ -173,8 +189,8 @@ def test_open_contacts_of_broken_grains_end_as_events_and_the_ledger_closes():
     their open contacts end with them, at the check, as events (by stable id)."""
     from tmill.engine.simulation import Simulation
 
-    sc = scene(model="hooke_history", gamma_t=400.0).to_dict()
-    sc["output"]["collisions"] = True
+    sc = impact_scene()
+    sc["output"]["collisions"] = True  # the engine records them anyway; the frames keep them
     sim = Simulation(load_scene(sc))
     sim.run(steps=sim.scene.schedule.measure_start)
     sim.take_collisions()
@@ -220,9 +236,7 @@ def test_the_energy_guard_still_watches_runs_that_break_by_impact():
     from tmill.engine.guards import EnergyGuard
     from tmill.engine.simulation import Simulation
 
-    sc = scene().to_dict()
-    sc["breakage"] = {"model": "energy", "e_inf": 1.0e9, "min_radius": 0.03}  # none breaks
-    sim = Simulation(load_scene(sc))
+    sim = Simulation(load_scene(impact_scene(e_inf=1.0e9)))  # strong: nothing breaks
     sim.run(steps=sim.scene.schedule.measure_start + 2000)
     guard = EnergyGuard(sim)
     lowest = guard.lowest

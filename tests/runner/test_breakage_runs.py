@@ -62,6 +62,7 @@ def test_a_run_interrupted_after_breakage_resumes_bitwise(breaking_run, tmp_path
     assert_same_datasets(breaking_run, out)
 
 
+@pytest.mark.slow  # the Ctrl-C resume above is in the default suite; this adds SIGKILL
 @pytest.mark.cli
 def test_sigkill_after_breakage_then_resume_is_bitwise(breaking_run, tmp_path):
     """Killed (SIGKILL) once frames with broken grains are on disk, with a checkpoint at

@@ -167,24 +167,23 @@ def use_parallel(scene: Scene, arch: str) -> bool:
     """``engine.parallel``: on, off, or auto (GPUs always: a serial kernel would run on one GPU
     thread; CPUs from ``engine.parallel_min_n`` grains, where the threads beat the extra
     memory traffic of the parallel step, measured in docs/model.md). Scenes that record
-    collisions or wear, or whose grains break, take the serial step."""
+    collisions or wear, or that break grains by impact, take the serial step; grains break on
+    CPUs only."""
     eng = scene.engine
-    if scene.breakage is not None:
-        # The grain table changes between kernel calls; only the serial step follows it.
-        if arch != "cpu":
-            raise SceneError("breakage", "grains that break are stepped by the serial CPU "
-                             "step only; run with --arch cpu")
-        if eng.parallel == "on":
-            raise SceneError("engine.parallel", "grains that break ([breakage]) are stepped "
-                             "by the serial step only; set engine.parallel = \"auto\" or "
-                             "\"off\"")
-        return False
-    for key in ("collisions", "wear"):
-        if getattr(scene.output, key):
-            # Events and wear are summed in grain order by the serial step only.
+    if scene.breakage is not None and arch != "cpu":
+        # The GPUs' pair scheme keeps a transposed list sized for a fixed grain count.
+        raise SceneError("breakage", "grains that break are stepped on the CPU only; run "
+                         "with --arch cpu")
+    # Events and wear are summed in grain order by the serial step only (the impact criterion
+    # reads the events).
+    serial_only = [(f"output.{k} is", getattr(scene.output, k)) for k in ("collisions", "wear")]
+    serial_only.append(("breakage.model = \"energy\" reads contact events,",
+                        scene.breakage is not None and scene.breakage.model == "energy"))
+    for what, used in serial_only:
+        if used:
             if eng.parallel == "on":
-                raise SceneError("engine.parallel", f"output.{key} is recorded by the serial "
-                                 "step only; set engine.parallel = \"auto\" or \"off\"")
+                raise SceneError("engine.parallel", f"{what} recorded by the serial step "
+                                 "only; set engine.parallel = \"auto\" or \"off\"")
             return False
     if eng.parallel != "auto":
         return eng.parallel == "on"

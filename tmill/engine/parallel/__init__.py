@@ -41,7 +41,7 @@ from tmill.engine.parallel.common import BLOCK, StepEnd, make_step_end
 from tmill.engine.parallel.pairs import make_pair_scheme
 from tmill.engine.parallel.strips import make_strip_scheme
 from tmill.engine.spec import Spec
-from tmill.engine.state import State, fields_nbytes
+from tmill.engine.state import State, fields_nbytes, live_count
 
 
 class ParallelKernels:
@@ -70,7 +70,7 @@ class ParallelKernels:
         self._tree = fb.finalize()
         self._end = end
         self._rebuild_d2 = spec.rebuild_d2
-        self._rebuild_kernel, self._predict_kernel = _make_kernels(spec, f, end, build, bounds)
+        self._rebuild_kernel, self._predict_kernel = _make_kernels(spec, st, f, end, build, bounds)
         self._st = st
         self.measure = serial.measure
         self.read_contacts = serial.read_contacts
@@ -111,9 +111,9 @@ class ParallelKernels:
             self._tree = None
 
 
-def _make_kernels(spec: Spec, f, end: StepEnd, build, bounds):
+def _make_kernels(spec: Spec, st: State, f, end: StepEnd, build, bounds):
     """The list build (then the strips' bounds) and the predictor sweep, as kernels."""
-    n, nblocks = spec.n, end.nblocks
+    nblocks, live = end.nblocks, live_count(spec, st)
     predict, displacement2 = f.integrator.predict, f.neighbours.displacement2
     part, maxd2, max_of_blocks = end.part, end.maxd2, end.max_of_blocks
     strips = bounds is not None
@@ -128,7 +128,7 @@ def _make_kernels(spec: Spec, f, end: StepEnd, build, bounds):
     def predict_kernel():
         for b in range(nblocks):
             m = 0.0
-            for i in range(b * BLOCK, ti.min((b + 1) * BLOCK, n)):
+            for i in range(b * BLOCK, ti.min((b + 1) * BLOCK, live())):
                 predict(i)
                 m = ti.max(m, displacement2(i))
             part[b][3] = m

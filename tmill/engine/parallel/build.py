@@ -17,7 +17,7 @@ import taichi as ti
 from tmill.engine.kernels import StepParts
 from tmill.engine.neighbours import SORT_EVERY
 from tmill.engine.spec import Spec
-from tmill.engine.state import FAULT_CAPACITY, State
+from tmill.engine.state import FAULT_CAPACITY, State, live_count
 
 #: Elements per block of the prefix sums.
 SCAN_BLOCK = 1024
@@ -128,9 +128,9 @@ def sort_range(a: ti.template(), lo, hi):
 
 
 def _make_grid(spec: Spec, st: State, parts: StepParts, scan: Callable, cell_id) -> Callable:
-    n, ncells, ncy = spec.n, spec.n_cells, spec.ncy
+    ncells, ncy = spec.n_cells, spec.ncy
     cell_of, permute, pos = parts.neighbours.cell_of, parts.neighbours.permute, parts.access.pos
-    sort = spec.spatial_sort
+    sort, live = spec.spatial_sort, live_count(spec, st)
 
     @ti.func
     def grid(may_sort):
@@ -138,7 +138,7 @@ def _make_grid(spec: Spec, st: State, parts: StepParts, scan: Callable, cell_id)
         sorted within each cell) and, on a sorting build, permute them into cell order."""
         for c in range(ncells):
             st.cell_count[c] = 0
-        for i in range(n):
+        for i in range(live()):
             x = pos(i)
             st.x_ref[i] = x
             cx, cy = cell_of(x)
@@ -147,7 +147,7 @@ def _make_grid(spec: Spec, st: State, parts: StepParts, scan: Callable, cell_id)
         scan(st.cell_count, st.cell_start, ncells)
         for c in range(ncells):
             st.cell_count[c] = 0  # the fill cursor
-        for i in range(n):
+        for i in range(live()):
             c = cell_id[i]
             st.cell_grains[st.cell_start[c] + ti.atomic_add(st.cell_count[c], 1)] = i
         for c in range(ncells):
@@ -161,6 +161,7 @@ def _make_grid(spec: Spec, st: State, parts: StepParts, scan: Callable, cell_id)
 def _make_list(spec: Spec, st: State, parts: StepParts, scan: Callable, nb_count,
                found) -> Callable:
     n, capacity, grows = spec.n, spec.nb_capacity, spec.list_grows
+    live = live_count(spec, st)
     nb = parts.neighbours
     partners, touched, near_drum = nb.partners, nb.touched, nb.near_drum
     has_near = near_drum is not None
@@ -170,11 +171,15 @@ def _make_list(spec: Spec, st: State, parts: StepParts, scan: Callable, nb_count
     def verlet():
         """One search per grain: its first SCRATCH partners are kept, in list order, and
         copied to the list once the offsets are known; a grain with more searches again. A
-        list beyond the capacity is the serial build's fault record."""
+        list beyond the capacity is the serial build's fault record. Where grains break, the
+        free slots count no partners, so the scan over all slots ends at the live ones'."""
         for i in range(n):
-            nb_count[i] = partners(i, i * SCRATCH, True, found, (i + 1) * SCRATCH, False)
+            c = 0
+            if i < live():
+                c = partners(i, i * SCRATCH, True, found, (i + 1) * SCRATCH, False)
+            nb_count[i] = c
         scan(nb_count, st.nb_start, n)
-        for i in range(n):
+        for i in range(live()):
             k0, m = st.nb_start[i], nb_count[i]
             if st.nb_start[i + 1] <= capacity:
                 if m <= SCRATCH:
@@ -189,7 +194,7 @@ def _make_list(spec: Spec, st: State, parts: StepParts, scan: Callable, nb_count
                 st.near_drum[i] = near_drum(i)
         ti.loop_config(serialize=True)
         for _ in range(1):
-            if st.nb_start[n] > capacity:
+            if st.nb_start[live()] > capacity:
                 if st.fault[None] == 0:
                     # The serial build's record: the first grain whose list does not fit.
                     first = 0
@@ -198,8 +203,8 @@ def _make_list(spec: Spec, st: State, parts: StepParts, scan: Callable, nb_count
                     st.fault[None] = FAULT_CAPACITY
                     st.fault_grain[None] = first
                     if ti.static(grows):  # the length it needed (sizing.py)
-                        st.fault_value[None] = ti.cast(st.nb_start[n], ti.f64)
-                st.nb_start[n] = capacity
+                        st.fault_value[None] = ti.cast(st.nb_start[live()], ti.f64)
+                st.nb_start[live()] = capacity
             st.rebuilds[None] += 1
 
     return verlet

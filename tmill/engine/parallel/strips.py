@@ -13,7 +13,7 @@ import taichi as ti
 from tmill.engine.kernels import StepParts
 from tmill.engine.parallel.common import StepEnd
 from tmill.engine.spec import Spec
-from tmill.engine.state import State
+from tmill.engine.state import State, live_count
 
 #: Strips of cell columns (fewer where the grid has fewer columns). A fixed count, so the
 #: summation order — hence the result — does not depend on the thread count; 32 per phase keep
@@ -80,11 +80,11 @@ def make_strip_scheme(spec: Spec, st: State, f: StepParts, fb: ti.FieldsBuilder,
     strip_range, bounds = _make_bounds(spec, st, sf)
     strip_forces, odd_job, end_of_step = _make_strip_work(spec, st, f, end, sf, strip_range)
     steps_kernel = _make_steps_kernel(spec, st, end, sf, strip_forces, odd_job, end_of_step)
-    n = spec.n
+    live = live_count(spec, st)
 
     @ti.kernel
     def clear_forces():
-        for i in range(n):
+        for i in range(live()):
             st.force[i] = ti.Vector([0.0, 0.0, 0.0])
 
     return StripScheme(step_kernel=steps_kernel, bounds=bounds, clear_forces=clear_forces,
@@ -92,8 +92,9 @@ def make_strip_scheme(spec: Spec, st: State, f: StepParts, fb: ti.FieldsBuilder,
 
 
 def _make_bounds(spec: Spec, st: State, sf: _StripFields) -> tuple[Callable, Callable]:
-    n, ncx, ncy, nstrips = spec.n, spec.ncx, spec.ncy, sf.nstrips
+    ncx, ncy, nstrips = spec.ncx, spec.ncy, sf.nstrips
     col, cross_lo, cross_hi = sf.col, sf.cross_lo, sf.cross_hi
+    live = live_count(spec, st)
 
     @ti.func
     def strip_range(s):
@@ -109,7 +110,7 @@ def _make_bounds(spec: Spec, st: State, sf: _StripFields) -> tuple[Callable, Cal
             col[0] = 0
             for s in range(1, nstrips):
                 g = col[s - 1] + 1
-                while g < ncx - (nstrips - s) and st.cell_start[g * ncy] < (s * n) // nstrips:
+                while g < ncx - (nstrips - s) and st.cell_start[g * ncy] < (s * live()) // nstrips:
                     g += 1
                 col[s] = g
             col[nstrips] = ncx
