@@ -140,7 +140,10 @@ def test_the_pieces_kinetic_energy_changes_only_by_the_spin_redistribution(broke
     assert np.all(np.abs(events.energy) <= 2.0 * np.array(spin_energy) + 1e-12)
 
 
-def test_two_runs_and_a_resumed_run_are_bitwise_identical():
+def test_a_resumed_run_is_bitwise_identical():
+    """Checkpoint after grains broke, go on, restore into a fresh engine, go on: the same
+    grains, states, springs and pending events. (Two whole runs agreeing, and resuming a run
+    file after Ctrl-C, are tests/runner/test_breakage_runs.py's.)"""
     from tmill.engine.simulation import Simulation
 
     sc = load_scene(impact_scene())
@@ -152,18 +155,16 @@ def test_two_runs_and_a_resumed_run_are_bitwise_identical():
     b = Simulation(sc)
     b.restore(ckpt)
     b.run(time=0.09)
-    c = Simulation(sc)
-    c.run(time=0.35)
-    sa, sb, s_c = a.state(), b.state(), c.state()
+    sa, sb = a.state(), b.state()
     for k in sa:
         assert np.array_equal(sa[k], sb[k]), k
-        assert np.array_equal(sa[k], s_c[k]), k
     assert np.array_equal(a.grains.ids, b.grains.ids)
+    assert np.array_equal(a.grains.strength, b.grains.strength, equal_nan=True)
     pa, wa = a.springs()
     pb, wb = b.springs()
     assert pa.keys() == pb.keys() and all(np.array_equal(pa[k], pb[k]) for k in pa)
     assert np.array_equal(wa, wb)
-    for s in (a, b, c):
+    for s in (a, b):
         s.close()
 
 

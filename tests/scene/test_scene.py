@@ -237,3 +237,11 @@ def test_schedule_owns_the_phase_rule():
     assert sc.remaining(45000) == 5000 and sc.remaining(60000) == 0
     frames = list(sc.frame_steps())
     assert len(frames) == sc.n_frames and frames[0] == start + 2000 and frames[-1] == 50000
+
+
+def test_a_density_whose_masses_underflow_is_one_line():
+    """Found by the input fuzzing: 5e-303 g/cm³ made the effective masses underflow to zero
+    and the time-step check divide by it."""
+    with pytest.raises(SceneError) as err:
+        load_scene(ROOT / "scenes" / "tests" / "small-mill.toml", {"grains.density": 5e-303})
+    assert err.value.key == "grains.density" and "\n" not in str(err.value)

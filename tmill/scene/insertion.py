@@ -16,14 +16,23 @@ from tmill.scene.liner import inner_radius as liner_inner_radius
 from tmill.scene.model import GrainsSection, MillSection, SceneConfig
 from tmill.scene.timescales import check_dt, check_scene_dt
 
+#: The least grain mass (g): far below any physical grain, far above float underflow.
+MIN_MASS = 1e-100
 
-def masses(radius: np.ndarray, density: float, model: str) -> tuple[np.ndarray, np.ndarray]:
-    """Mass (g) and moment of inertia (g cm²) of each grain for the given mass model."""
+
+def masses(radius: np.ndarray, density: float, model: str,
+           key: str = "grains.density") -> tuple[np.ndarray, np.ndarray]:
+    """Mass (g) and moment of inertia (g cm²) of each grain for the given mass model; a
+    density whose masses are not finite or below :data:`MIN_MASS` (their products, e.g. the
+    effective mass, would underflow) is refused in one line naming ``key``."""
     if model == "disc":
-        m = density * np.pi * radius**2
-        return m, 0.5 * m * radius**2
-    m = density * 4.0 / 3.0 * np.pi * radius**3
-    return m, 0.4 * m * radius**2
+        m, shape = density * np.pi * radius**2, 0.5
+    else:
+        m, shape = density * 4.0 / 3.0 * np.pi * radius**3, 0.4
+    if not (np.all(m > MIN_MASS) and np.all(np.isfinite(m))):
+        raise SceneError(key, f"{density:g} g/cm³ gives grains of vanishing or infinite mass; "
+                         "use a density of order 1 (2.5 for the paper's grains)")
+    return m, shape * m * radius**2
 
 
 def make_grains(config: SceneConfig, where: str | None) -> dict[str, np.ndarray]:
@@ -64,7 +73,8 @@ def _species_grains(config: SceneConfig, where: str | None) -> dict[str, np.ndar
     m, inertia = np.zeros(len(rad)), np.zeros(len(rad))
     for k, sp in enumerate(config.species):
         sel = sid == k
-        m[sel], inertia[sel] = masses(rad[sel], sp.density, sp.mass_model)
+        m[sel], inertia[sel] = masses(rad[sel], sp.density, sp.mass_model,
+                                      f"species[{k}].density")
     # The time step depends on the radii and masses only: refuse a bad dt before the insertion.
     check_scene_dt(config, m, rad, sid, where)
     pos = insert(rng, rad, config.mill, config.grains.region, where, blame="species")
