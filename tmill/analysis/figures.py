@@ -276,6 +276,29 @@ def prepare_figure_dir(out: Path, names: Sequence[str], overwrite: bool) -> None
         raise OutputError(f"{out}: cannot create the figure directory ({exc.strerror})") from None
 
 
+def per_run_outputs(stem: str, has_result: Sequence[bool],
+                    formats: Sequence[str] = FORMATS) -> list[str]:
+    """File names ``<stem>_<k>.<ext>`` of the runs k (1-based) with ``has_result[k - 1]``."""
+    return [f"{stem}_{k + 1}.{ext}" for k, w in enumerate(has_result) if w for ext in formats]
+
+
+def draw_per_run(stem: str, draw: Any, results: Sequence[Any], labels: Sequence[str],
+                 out: str | os.PathLike, overwrite: bool = False,
+                 formats: Sequence[str] = FORMATS) -> list[Path]:
+    """Write ``<stem>_<k>``, ``draw(result, label)``'s figure, for every run k (1-based) whose
+    result is not None into ``out``; refuses to replace files unless ``overwrite``."""
+    out = Path(out)
+    names = per_run_outputs(stem, [r is not None for r in results], formats)
+    if not names:
+        return []
+    prepare_figure_dir(out, names, overwrite)
+    written: list[Path] = []
+    for k, (r, label) in enumerate(zip(results, labels, strict=True)):
+        if r is not None:
+            written += _save(draw(r, label), out, f"{stem}_{k + 1}", True, formats)
+    return written
+
+
 def planned_outputs(n_runs: int, snapshots: bool, formats: Sequence[str] = FORMATS) -> list[str]:
     """File names :func:`draw_figures` writes for ``n_runs`` runs."""
     stems = (["fig1"] if snapshots else []) + ["fig2", "fig3"]

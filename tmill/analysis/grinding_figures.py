@@ -27,7 +27,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from tmill.analysis.figures import FORMATS, _figure, _save, prepare_figure_dir
+from tmill.analysis.figures import FORMATS, _figure, draw_per_run, per_run_outputs
 
 if TYPE_CHECKING:  # pragma: no cover
     from tmill.analysis.grinding import Grinding
@@ -130,8 +130,7 @@ def planned_grinding_outputs(has_grinding: Sequence[bool],
                              formats: Sequence[str] = FORMATS) -> list[str]:
     """File names :func:`draw_grinding_figures` writes; ``has_grinding[k]``: whether run k has
     a grinding result."""
-    return [f"grinding_{k + 1}.{ext}" for k, w in enumerate(has_grinding) if w
-            for ext in formats]
+    return per_run_outputs("grinding", has_grinding, formats)
 
 
 def draw_grinding_figures(results: Sequence[Grinding | None], labels: Sequence[str],
@@ -139,13 +138,4 @@ def draw_grinding_figures(results: Sequence[Grinding | None], labels: Sequence[s
                           formats: Sequence[str] = FORMATS) -> list[Path]:
     """Write ``grinding_<k>`` for every run k (1-based) whose result is not None into ``out``.
     Refuses to replace files unless ``overwrite``."""
-    out = Path(out)
-    names = planned_grinding_outputs([r is not None for r in results], formats)
-    if not names:
-        return []
-    prepare_figure_dir(out, names, overwrite)
-    written: list[Path] = []
-    for k, (g, label) in enumerate(zip(results, labels, strict=True)):
-        if g is not None:
-            written += _save(grinding_figure(g, label), out, f"grinding_{k + 1}", True, formats)
-    return written
+    return draw_per_run("grinding", grinding_figure, results, labels, out, overwrite, formats)

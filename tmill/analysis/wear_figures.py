@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from tmill.analysis.figures import FORMATS, _figure, _save, prepare_figure_dir
+from tmill.analysis.figures import FORMATS, _figure, draw_per_run, per_run_outputs
 
 if TYPE_CHECKING:  # pragma: no cover
     from tmill.analysis.wear import WearResult
@@ -120,7 +120,7 @@ def wear_figure(r: WearResult, label: str) -> Any:
 def planned_wear_outputs(has_wear: Sequence[bool], formats: Sequence[str] = FORMATS) -> list[str]:
     """File names :func:`draw_wear_figures` writes, ``has_wear[k]``: whether run k has a wear
     result."""
-    return [f"liner_wear_{k + 1}.{ext}" for k, w in enumerate(has_wear) if w for ext in formats]
+    return per_run_outputs("liner_wear", has_wear, formats)
 
 
 def draw_wear_figures(results: Sequence[WearResult | None], labels: Sequence[str],
@@ -128,13 +128,4 @@ def draw_wear_figures(results: Sequence[WearResult | None], labels: Sequence[str
                       formats: Sequence[str] = FORMATS) -> list[Path]:
     """Write ``liner_wear_<k>`` for every run k (1-based) whose result is not None into ``out``.
     Refuses to replace files unless ``overwrite``."""
-    out = Path(out)
-    names = planned_wear_outputs([r is not None for r in results], formats)
-    if not names:
-        return []
-    prepare_figure_dir(out, names, overwrite)
-    written: list[Path] = []
-    for k, (r, label) in enumerate(zip(results, labels, strict=True)):
-        if r is not None:
-            written += _save(wear_figure(r, label), out, f"liner_wear_{k + 1}", True, formats)
-    return written
+    return draw_per_run("liner_wear", wear_figure, results, labels, out, overwrite, formats)
