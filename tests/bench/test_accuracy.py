@@ -67,6 +67,37 @@ def test_results_json_round_trips_through_the_typed_results():
     assert json.dumps(clean(res.to_json()), indent=1) == text
 
 
+def test_oblique_regime_table_reads_the_committed_study():
+    """The report's ε_t table by regime, built from the committed full study: each cell is the
+    worst |engine − reference| of its regime, and the sliding limit converges at second order
+    (the friction correction at crossings) while the regime between the limits does not."""
+    from tmill.bench.accuracy.plan import DEFAULT
+    from tmill.bench.accuracy.report import Context, drum_comparison, recommend
+    from tmill.bench.accuracy.results import Results
+    from tmill.bench.accuracy.sections import _oblique_by_regime
+
+    text = (Path(__file__).resolve().parents[2] / "docs" / "accuracy" / "results.json").read_text()
+    res = Results.from_json(json.loads(text))
+    dts = sorted(res.plan.dts, reverse=True)
+    rows = {}
+    for line in _oblique_by_regime(Context(res, res.meta.tc, dts, drum_comparison(res),
+                                           recommend(res))):
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        if len(cells) == len(dts) + 3 and cells[0] == "Gear5 c₀=3/20":
+            rows[cells[1]] = cells[2:]
+    assert len(rows) == 5
+    ratios = [it.g_t / it.g_n for it in res.plan.oblique]
+    k5 = dts.index(5e-6)
+    ref = res.reference["unclamped"].restitution_t
+    et = res.impact_at("unclamped", DEFAULT.key, 5e-6).et
+    worst = max(abs(et[k] - ref[k]) for k, q in enumerate(ratios) if q == max(ratios))
+    sliding = rows["sliding (g_t/g_n = 50), unclamped"]
+    assert float(sliding[k5]) == pytest.approx(worst, rel=0.06)  # printed to two digits
+    # Second order: the least-squares slope, printed to one decimal.
+    assert float(sliding[-1]) >= 1.8 and float(rows["sliding (g_t/g_n = 50), clamped"][-1]) >= 1.8
+    assert float(rows["between (0.01 < g_t/g_n < 50)"][-1]) < 1.5
+
+
 def test_carry_state_rescales_the_nordsieck_values_across_schemes_and_dt():
     from tmill.bench.accuracy import carry_state
     from tmill.engine.simulation import Simulation

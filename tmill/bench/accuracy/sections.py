@@ -126,6 +126,39 @@ def _limits(r: Context) -> list[str]:
     return L
 
 
+def _oblique_by_regime(r: Context) -> list[str]:
+    """ε_t's worst error against the reference (both geometries, every touch phase) in the
+    sticking and the sliding limit for each clamping, and between the limits (both
+    clampings), against S, with the measured order."""
+    from tmill.bench.accuracy.history import convergence_order
+
+    res, plan, tc, dts = r.res, r.res.plan, r.tc, r.dts
+    ratios = [it.g_t / it.g_n for it in plan.oblique]
+    lo, hi = min(ratios), max(ratios)
+    clamps = list(res.reference)
+    regimes = [(f"sticking (g_t/g_n = {lo:g}), {ck}", [ck], lambda q: q == lo) for ck in clamps]
+    regimes += [(f"sliding (g_t/g_n = {hi:g}), {ck}", [ck], lambda q: q == hi) for ck in clamps]
+    regimes.append((f"between ({lo:g} < g_t/g_n < {hi:g})", clamps, lambda q: lo < q < hi))
+    L = ["ε_t's worst error against the reference by regime (pairs and walls, both touch "
+         "phases; *order*: the least-squares slope of log |error| against log dt):\n",
+         "| scheme | regime | " + " | ".join(f"S={tc / dt:.0f}" for dt in dts) + " | order |",
+         "|---|---|" + "---|" * len(dts) + "---|"]
+    for s in SCHEMES:
+        for label, cks, keep in regimes:
+            idx = [k for k, q in enumerate(ratios) if keep(q)]
+            vals = []
+            for dt in dts:
+                errs = [abs(x.et[k] - res.reference[ck].restitution_t[k]) for ck in cks
+                        if (x := res.impact_at(ck, s.key, dt)) is not None and x.et
+                        for k in idx]
+                vals.append(max(errs) if errs else None)
+            p = convergence_order(dts, vals)
+            L.append(f"| {s.label} | {label} | " + " | ".join(fmt(v) for v in vals)
+                     + f" | {fmt(p, '.1f')} |")
+    L.append("")
+    return L
+
+
 def oblique_section(r: Context) -> list[str]:
     res, plan = r.res, r.res.plan
     L: list[str] = []
@@ -140,13 +173,22 @@ def oblique_section(r: Context) -> list[str]:
         + ").\n")
     if plan.limits:
         L += _limits(r)
-    add("The ε_t error stays first order: the crossing correction is applied to the normal "
-        "force only (correcting the capped friction the same way doubled its worst error, "
-        "docs/model.md), so friction acts for a whole number of steps, and in the sticking "
-        "regime each step more or less changes "
-        "ε_t by a factor exp(±3γ_T dt) (±4.5 % at 5 µs); which way it rounds depends on the "
-        "touch phase and on t_c/dt, so the error is not monotone in dt and averages out "
-        "over many contacts.\n")
+    L += _oblique_by_regime(r)
+    add("Where a contact starts and ends the friction force jumps as the normal force does "
+        "(the viscous force m_eff γ_T g_t at touch, or μ|F_N| with F_N's own jump on the "
+        "Coulomb branch); the crossing correction adds the missed part of that impulse too "
+        "(docs/model.md, \"Where contacts start and end\"), so where the law keeps one branch "
+        "throughout, ε_t converges at second order like e_n: the sliding limit with either "
+        "clamping. A contact that switches branch inside the contact, at an instant no step "
+        "resolves, keeps a first-order error that is not monotone in dt: between the limits, "
+        "and even at g_t/g_n = 0.01, where F_N falls to zero before release and the cap "
+        "μ|F_N| drops below the viscous force for a sliver of the contact, which slides for "
+        "it (clamped a floor of ~4·10⁻⁵; unclamped, where F_N passes through zero, a plateau "
+        "of ~10⁻⁴ and spikes at the dts where a step lands in the sliver; "
+        "at g_t/g_n = 10⁻³ the sliver is shorter, and tests/engine/test_friction_crossing.py "
+        "bounds that limit by 5·10⁻⁴ at t_c/100). Each step more or less on one branch "
+        "changes ε_t by up to a factor exp(±3γ_T dt) (±4.5 % at 5 µs), in a direction set by "
+        "the touch phase and t_c/dt, so these errors average out over many contacts.\n")
     return L
 
 
@@ -273,20 +315,16 @@ def _ledger_notes(r: Context) -> list[str]:
             "Beyond it the friction chatters between ±μF_N: nothing blows up and no guard "
             "fires, but creep speeds and the dissipation are wrong (shown on one disc in "
             "tests/test_hard_cases.py::test_stiff_friction_limits_gear_but_not_verlet), and "
-            "at 10 µs the flow itself changes (the centre-of-mass angle moves by 6–7 σ). "
+            "at 10 µs the flow itself changes (the centre-of-mass angle moves by several σ, "
+            "table above). "
             "With γ_T = 3000 /s one contact reaches the limit at dt = 18 µs, a grain with "
             "three sticking contacts at ~6 µs; 7 µs is the onset, 5 µs is clear of it.\n")
     if gear_ok:
         add("**Gear's ledger residual below the friction limit is second order in dt** ("
-            + gear_ok + "), and it "
-            "comes from the crossing correction: the correction books its dashpot power "
-            "to first order (the impulse-weighted P₀ term), but the work of its elastic "
-            "term (Ḟ₀ = −Y v_n over the fraction of the step) is not in any ledger term — "
-            "an energy ~Y v_n² dt² per contact start and end, of opposite signs that cancel "
-            "only up to the restitution. Without the correction "
-            "(`integrator.crossing_correction = false`) the same drum closes to ~5·10⁻⁷ "
-            "per revolution, but then the discrete dissipation it books is itself off: e_n "
-            "errors are 100× larger.\n")
+            + gear_ok + "): the ledger books the crossing correction's whole work, its "
+            "dashpot and its elastic (Ḟ₀) terms, normal and tangential (docs/model.md), so "
+            "what is left is the integrator's own consistency, of either sign from seed to "
+            "seed (the six realisations at the default dt in the table above).\n")
     if verlet:
         add("**Verlet's ledger residual is first order in dt** ("
             + verlet + "): it "
