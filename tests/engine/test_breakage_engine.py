@@ -140,6 +140,9 @@ def test_the_pieces_kinetic_energy_changes_only_by_the_spin_redistribution(broke
     assert np.all(np.abs(events.energy) <= 2.0 * np.array(spin_energy) + 1e-12)
 
 
+# The run file's interrupt-and-resume with breakage (tests/runner/test_breakage_runs.py) is in
+# the default suite; this engine-level twin is a long validation (-m slow).
+@pytest.mark.slow
 def test_a_resumed_run_is_bitwise_identical():
     """Checkpoint after grains broke, go on, restore into a fresh engine, go on: the same
     grains, states, springs and pending events. (Two whole runs agreeing, and resuming a run

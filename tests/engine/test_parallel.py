@@ -91,6 +91,9 @@ def test_parallel_energy_ledger_closes():
     sim.close()
 
 
+# A long validation (-m slow): the serial step's chunking test (tests/runner/test_determinism.py)
+# and the thread-count test below are in the default suite.
+@pytest.mark.slow
 def test_parallel_trajectory_does_not_depend_on_the_steps_per_call():
     """The strips step runs the steps up to the next list build in one launch; a call's end
     (every 7 steps here, against 3000) must cut that run without changing a bit."""
