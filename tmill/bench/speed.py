@@ -91,14 +91,14 @@ def bench_scene(n: int, base: str | Path | None = None,
     spinup = 0.3 if scaling == "omega" else 0.3 * omega0 / omega
     # Settling from a drum-wide random insertion takes ~√(2D/g); spin up for a quarter turn.
     settle = max(0.3, 1.5 * (2 * d / 981.0) ** 0.5)
-    # Grains dropped from the top of a large drum hit the wall at √(2gD) (420 cm/s at N = 10⁵):
-    # the smallest grain's overlap v/ω₀ is then a real 0.4 of its radius, not a blow-up, so the
-    # guard is set to twice that (the default 0.5 from D ≈ 50 cm down).
+    # Grains falling across a large drum reach √(2gD) (420 cm/s at N = 10⁵); two of the smallest
+    # meeting head-on overlap by √2·v/ω₀ (m_eff = m/2), a real 0.6 of the radius there, not a
+    # blow-up, so the guard is set to twice that (the default 0.5 from D ≈ 16 cm down).
     probe = load_scene(base)
     rmin = float(probe.radius.min())
     m = float(probe.mass.min())
     omega0 = (float(probe.contact.stiffness) / m) ** 0.5
-    guard = min(2.0, max(0.5, 2.0 * (2 * 981.0 * d) ** 0.5 / (omega0 * rmin)))
+    guard = min(2.0, max(0.5, 2.0 * (4 * 981.0 * d) ** 0.5 / (omega0 * rmin)))
     sizing = {"grains.count": n, "mill.diameter": d, "run.settle_time": settle,
               "run.spinup_time": spinup, "run.measure_time": 0.0, "engine.guard_overlap": guard}
     if scaling == "froude":
