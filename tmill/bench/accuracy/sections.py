@@ -8,6 +8,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from tmill.bench.accuracy.history import convergence_order
 from tmill.bench.accuracy.plan import (
     DEFAULT,
     DEFAULT_DT,
@@ -130,22 +131,26 @@ def _oblique_by_regime(r: Context) -> list[str]:
     """ε_t's worst error against the reference (both geometries, every touch phase) in the
     sticking and the sliding limit for each clamping, and between the limits (both
     clampings), against S, with the measured order."""
-    from tmill.bench.accuracy.history import convergence_order
-
     res, plan, tc, dts = r.res, r.res.plan, r.tc, r.dts
     ratios = [it.g_t / it.g_n for it in plan.oblique]
     lo, hi = min(ratios), max(ratios)
     clamps = list(res.reference)
-    regimes = [(f"sticking (g_t/g_n = {lo:g}), {ck}", [ck], lambda q: q == lo) for ck in clamps]
-    regimes += [(f"sliding (g_t/g_n = {hi:g}), {ck}", [ck], lambda q: q == hi) for ck in clamps]
-    regimes.append((f"between ({lo:g} < g_t/g_n < {hi:g})", clamps, lambda q: lo < q < hi))
+
+    def where(keep) -> list[int]:
+        return [k for k, q in enumerate(ratios) if keep(q)]
+
+    regimes = [(f"sticking (g_t/g_n = {lo:g}), {ck}", [ck], where(lambda q: q == lo))
+               for ck in clamps]
+    regimes += [(f"sliding (g_t/g_n = {hi:g}), {ck}", [ck], where(lambda q: q == hi))
+                for ck in clamps]
+    regimes.append((f"between ({lo:g} < g_t/g_n < {hi:g})", clamps,
+                    where(lambda q: lo < q < hi)))
     L = ["ε_t's worst error against the reference by regime (pairs and walls, both touch "
          "phases; *order*: the least-squares slope of log |error| against log dt):\n",
          "| scheme | regime | " + " | ".join(f"S={tc / dt:.0f}" for dt in dts) + " | order |",
          "|---|---|" + "---|" * len(dts) + "---|"]
     for s in SCHEMES:
-        for label, cks, keep in regimes:
-            idx = [k for k, q in enumerate(ratios) if keep(q)]
+        for label, cks, idx in regimes:
             vals = []
             for dt in dts:
                 errs = [abs(x.et[k] - res.reference[ck].restitution_t[k]) for ck in cks
@@ -342,8 +347,6 @@ def drum_section(r: Context) -> list[str]:
 
 def _history_rows(r: Context, law: str) -> list[str]:
     """One law's table: per scheme e_n, t_c, ε_t worst, ε_t bias against S, and the order."""
-    from tmill.bench.accuracy.history import convergence_order
-
     res, tc, dts = r.res, r.tc, r.dts
     L = ["| scheme | quantity | " + " | ".join(f"S={tc / dt:.0f}" for dt in dts) + " | order |",
          "|---|---|" + "---|" * len(dts) + "---|"]
