@@ -86,7 +86,8 @@ def bench_scene(n: int, base: str | Path | None = None,
     from tmill.paths import scene_path
 
     base = base or scene_path("mill-omega10.toml")
-    omega0 = float(load_scene(base).mill.omega) if scaling == "froude" else 0.0
+    probe = load_scene(base)
+    omega0 = float(probe.mill.omega) if scaling == "froude" else 0.0
     d, omega = drum_size(n, scaling, omega0 or 10.0)
     spinup = 0.3 if scaling == "omega" else 0.3 * omega0 / omega
     # Settling from a drum-wide random insertion takes ~√(2D/g); spin up for a quarter turn.
@@ -94,11 +95,9 @@ def bench_scene(n: int, base: str | Path | None = None,
     # Grains falling across a large drum reach √(2gD) (420 cm/s at N = 10⁵); two of the smallest
     # meeting head-on overlap by √2·v/ω₀ (m_eff = m/2), a real 0.6 of the radius there, not a
     # blow-up, so the guard is set to twice that (the default 0.5 from D ≈ 16 cm down).
-    probe = load_scene(base)
     rmin = float(probe.radius.min())
-    m = float(probe.mass.min())
-    omega0 = (float(probe.contact.stiffness) / m) ** 0.5
-    guard = min(2.0, max(0.5, 2.0 * (4 * 981.0 * d) ** 0.5 / (omega0 * rmin)))
+    w0 = (float(probe.contact.stiffness) / float(probe.mass.min())) ** 0.5  # ω₀ (1/s)
+    guard = min(2.0, max(0.5, 2.0 * (4 * 981.0 * d) ** 0.5 / (w0 * rmin)))
     sizing = {"grains.count": n, "mill.diameter": d, "run.settle_time": settle,
               "run.spinup_time": spinup, "run.measure_time": 0.0, "engine.guard_overlap": guard}
     if scaling == "froude":
