@@ -55,3 +55,21 @@ def test_bed_positions_fill_the_bottom_tilted_without_leaving_the_drum():
     m = rad ** 2
     angle = math.degrees(math.atan2(m @ pos[:, 0], -(m @ pos[:, 1])))
     assert angle == pytest.approx(31.0, abs=4.0)
+
+
+def test_interleaved_rounds_alternate_their_order():
+    calls = []
+    runs = [lambda k=k: (calls.append(k), (float(k), 0.0))[1] for k in range(3)]
+    out = speed.interleaved(runs, 3)
+    assert calls == [0, 1, 2, 2, 1, 0, 0, 1, 2]
+    assert out == [[(0.0, 0.0)] * 3, [(1.0, 0.0)] * 3, [(2.0, 0.0)] * 3]
+
+
+def test_relative_cost_is_the_median_of_same_round_ratios():
+    # A slow spell in round 1 doubles both sizes' times: the per-round ratio ignores it, a
+    # ratio of the two medians would not (the larger size's median is from a slow round).
+    small = [(1.0, 0.0), (2.0, 0.0), (1.0, 0.0)]
+    large = [(300.0, 0.0), (600.0, 0.0), (600.0, 0.0)]
+    first, second = speed.relative_cost([small, large], [100, 100 * 100])
+    assert first == 1.0
+    assert second == pytest.approx(3.0)  # per round 3, 3, 6

@@ -4,7 +4,8 @@ The paper's drum (Ω = 10 rad/s, dt = 5 µs, disc masses) at N grains; for N ≠
 scaled to the same fill (D ∝ √N), either at the paper's Ω (``scaling="omega"``: the Froude number
 Fr = Ω²D/2g grows with D, 0.41 at N = 800, 4.6 at N = 10⁵) or at the paper's Froude number
 (``scaling="froude"``: Ω ∝ 1/√D, the same physics at every size). Each size is prepared once and
-the prepared state is cached, so repeated benchmarks measure only the steady state. Preparation
+the prepared state is cached, so repeated benchmarks measure only the steady state; the sizes'
+timed repeats are interleaved (:func:`run_benches`). Preparation
 ``"full"``: settle from a drum-wide random insertion, then spin up (half a turn at the paper's
 Ω); ``"quick"``: the bed built at its packing density and released (:mod:`tmill.bench.prepare`).
 """
@@ -55,7 +56,8 @@ class BenchResult:
     prep_seconds: float  # 0 when the prepared state came from the cache
     ns_per_particle_step: float  # median wall time / (N × steps)
     field_mb: float  # Taichi fields of the simulation (MB = 10⁶ bytes)
-    peak_rss_mb: float  # peak resident memory of the process so far (all sizes before this one)
+    peak_rss_mb: float  # peak resident memory once this size was warmed up (earlier sizes alive)
+    vs_first: float  # ns/particle-step over the first size's, median of interleaved rounds
 
 
 #: Bumped whenever the checkpoint layout changes (2: ``x_prev`` for the crossing correction;
@@ -181,41 +183,91 @@ def prepared(n: int, arch: str = "cpu", threads: int | None = None, use_cache: b
     return sim, prep_s
 
 
-def run_bench(n: int, steps: int = 2000, repeats: int = 5, arch: str = "cpu",
-              threads: int | None = None, use_cache: bool = True, scaling: str = "omega",
-              prep: str = "auto", log=None,
-              quick_tau: tuple[float, float] | None = None) -> BenchResult:
-    sim, prep_s = prepared(n, arch, threads, use_cache, log=log, scaling=scaling, prep=prep,
-                           quick_tau=quick_tau)
-    scene = sim.scene
-    sim.steps_per_call = steps
-    sim.run(steps=steps)  # warm-up: compiles nothing new, touches the caches
-    times, cpu = [], []
-    r0 = sim.rebuilds
-    for _ in range(repeats):
+def run_benches(sizes: list[int], steps: int = 2000, repeats: int = 5, arch: str = "cpu",
+                threads: int | None = None, use_cache: bool = True, scaling: str = "omega",
+                prep: str = "auto", log=None,
+                quick_tau: tuple[float, float] | None = None) -> list[BenchResult]:
+    """Time the bench drum at each of ``sizes`` grains, interleaved: every size is prepared and
+    warmed up first (all stay alive), then each of ``repeats`` rounds runs ``steps`` steps of
+    every size (:func:`interleaved`). A shared machine's slow spells then fall on every size
+    alike, and each result's ``vs_first`` — the median over rounds of its cost per
+    particle-step over the first size's in the same round — compares sizes fairly."""
+    sims, prep_times, rss = [], [], []
+    try:
+        for n in sizes:
+            if log:
+                log(f"N = {n}: preparing (cached after the first time) and warming up ...")
+            sim, prep_s = prepared(n, arch, threads, use_cache, log=log, scaling=scaling,
+                                   prep=prep, quick_tau=quick_tau)
+            sims.append(sim)
+            sim.steps_per_call = steps
+            sim.run(steps=steps)  # warm-up: compiles nothing new, touches the caches
+            prep_times.append(prep_s)
+            rss.append(_peak_rss_mb())
+        starts = [sim.rebuilds for sim in sims]
+        timings = interleaved([_repeat(sim, steps) for sim in sims], repeats)
+        ratios = relative_cost(timings, sizes)
+        return [_result(sims[k], n, steps, timings[k], sims[k].rebuilds - starts[k],
+                        prep_times[k], rss[k], ratios[k], scaling, prep)
+                for k, n in enumerate(sizes)]
+    finally:
+        for sim in sims:
+            sim.close()
+
+
+def interleaved(runs: list, repeats: int) -> list[list[tuple[float, float]]]:
+    """``repeats`` rounds of ``runs`` (callables returning (wall s, CPU s) of one repeat), each
+    round every run once, forwards in even rounds and backwards in odd ones (no run always
+    follows the same one); per run its (wall, CPU) of every round, in round order."""
+    out: list[list[tuple[float, float]]] = [[] for _ in runs]
+    for r in range(repeats):
+        order = range(len(runs)) if r % 2 == 0 else range(len(runs) - 1, -1, -1)
+        for k in order:
+            out[k].append(runs[k]())
+    return out
+
+
+def relative_cost(timings: list[list[tuple[float, float]]], sizes: list[int]) -> list[float]:
+    """Per size, the median over rounds of (wall time / N) over the first size's (wall time /
+    N) in the same round: the cost per particle-step relative to the first size."""
+    first = [t / sizes[0] for t, _ in timings[0]]
+    return [statistics.median(t / n / f for (t, _), f in zip(ts, first, strict=True))
+            for ts, n in zip(timings, sizes, strict=True)]
+
+
+def _repeat(sim, steps: int):
+    def run() -> tuple[float, float]:
         t, c = time.perf_counter(), time.process_time()
         sim.run(steps=steps)
-        times.append(time.perf_counter() - t)
-        cpu.append(time.process_time() - c)
-    rebuilds = max(sim.rebuilds - r0, 1)
-    field_mb = sim.memory_bytes() / 1e6
+        return time.perf_counter() - t, time.process_time() - c
+
+    return run
+
+
+def _result(sim, n: int, steps: int, timing: list[tuple[float, float]], rebuilds: int,
+            prep_s: float, peak_rss: float, vs_first: float, scaling: str,
+            prep: str) -> BenchResult:
+    scene = sim.scene
+    times = [t for t, _ in timing]
+    med = statistics.median(times)
     # The work per grain depends on the state as much as on N: the number of contacts per grain
     # and the rebuild interval say how hard a state is (README, Performance).
     contacts = len(sim.contacts()) / n
-    sim.close()
-    med = statistics.median(times)
+    how = resolve_prep(n, prep)
     return BenchResult(
         n=n, diameter=scene.mill.diameter, scaling=scaling, omega=float(scene.mill.omega),
-        froude=froude(scene), prep=resolve_prep(n, prep),
-        prep_recipe=scene.description if resolve_prep(n, prep) == "quick" else
+        froude=froude(scene), prep=how,
+        prep_recipe=scene.description if how == "quick" else
         "settle from a drum-wide random insertion, then spin up",
         us_per_step=1e6 * med / steps,
         us_per_step_min=1e6 * min(times) / steps,
-        cpu_us_per_step=1e6 * statistics.median(cpu) / steps, particle_steps_per_s=n * steps / med,
-        repeats=repeats, steps=steps, rebuild_interval=steps * repeats / rebuilds,
+        cpu_us_per_step=1e6 * statistics.median(c for _, c in timing) / steps,
+        particle_steps_per_s=n * steps / med,
+        repeats=len(timing), steps=steps,
+        rebuild_interval=steps * len(timing) / max(rebuilds, 1),
         contacts_per_grain=contacts,
-        prep_seconds=prep_s, ns_per_particle_step=1e9 * med / (n * steps), field_mb=field_mb,
-        peak_rss_mb=_peak_rss_mb(),
+        prep_seconds=prep_s, ns_per_particle_step=1e9 * med / (n * steps),
+        field_mb=sim.memory_bytes() / 1e6, peak_rss_mb=peak_rss, vs_first=vs_first,
     )
 
 
@@ -229,18 +281,20 @@ def _peak_rss_mb() -> float:
 
 
 def format_table(results: list[BenchResult]) -> str:
+    """The results as a text table; "× first" is :attr:`BenchResult.vs_first`."""
     lines = ["      N   D (cm)  Ω (rad/s)     Fr   prep   wall µs/step (median, min)   CPU µs/step"
-             "   particle-steps/s   ns/particle-step   steps/rebuild   contacts/grain   fields MB"
-             "   peak RSS MB",
+             "   particle-steps/s   ns/particle-step   × first   steps/rebuild   contacts/grain"
+             "   fields MB   peak RSS MB",
              "-------  -------  ---------  -----  -----  ---------------------------  ------------"
-             "  -----------------  -----------------  --------------  ---------------  ----------"
-             "  ------------"]
+             "  -----------------  -----------------  --------  --------------  ---------------"
+             "  ----------  ------------"]
     for r in results:
         lines.append(f"{r.n:7d}  {r.diameter:7.2f}  {r.omega:9.3f}  {r.froude:5.2f}  {r.prep:>5s}"
                      f"  {r.us_per_step:13.1f} {r.us_per_step_min:13.1f}"
                      f"  {r.cpu_us_per_step:12.1f}  {r.particle_steps_per_s:16.3g}"
-                     f"  {r.ns_per_particle_step:17.1f}  {r.rebuild_interval:14.1f}"
-                     f"  {r.contacts_per_grain:15.2f}  {r.field_mb:10.1f}  {r.peak_rss_mb:12.0f}")
+                     f"  {r.ns_per_particle_step:17.1f}  {r.vs_first:8.2f}"
+                     f"  {r.rebuild_interval:14.1f}  {r.contacts_per_grain:15.2f}"
+                     f"  {r.field_mb:10.1f}  {r.peak_rss_mb:12.0f}")
     return "\n".join(lines)
 
 

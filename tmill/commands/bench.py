@@ -49,7 +49,7 @@ def main(args: argparse.Namespace) -> int:
         raise TmillError("--sizes: give grain counts ≥ 2")
     if args.steps < 1 or args.repeats < 1:
         raise TmillError("--steps and --repeats must be ≥ 1")
-    from tmill.bench.speed import format_table, run_bench, to_json
+    from tmill.bench.speed import format_table, run_benches, to_json
 
     scaling = "froude" if args.froude else "omega"
     quick_tau = None
@@ -60,18 +60,17 @@ def main(args: argparse.Namespace) -> int:
             raise TmillError(f"--quick-tau: expected DAMP,RELEASE like 0.15,3, got "
                              f"{args.quick_tau!r}") from None
         quick_tau = (damp, release)
-    results = []
-    for n in sizes:
-        print(f"N = {n}: preparing (cached after the first time) and timing ...", file=sys.stderr)
-        results.append(run_bench(n, args.steps, args.repeats, args.arch, args.threads,
-                                 use_cache=not args.no_cache, scaling=scaling, prep=args.prep,
-                                 log=lambda msg: print(msg, file=sys.stderr, flush=True),
-                                 quick_tau=quick_tau))
+    results = run_benches(sizes, args.steps, args.repeats, args.arch, args.threads,
+                          use_cache=not args.no_cache, scaling=scaling, prep=args.prep,
+                          log=lambda msg: print(msg, file=sys.stderr, flush=True),
+                          quick_tau=quick_tau)
     how = ("at the paper's Froude number Fr = 0.41 (Ω = 10 rad/s × √(8 cm/D))" if args.froude
            else "at the paper's Ω = 10 rad/s (Fr = Ω²D/2g grows with D)")
     print(f"tmill bench — paper drum scaled to equal fill {how}, dt = 5 µs, arch {args.arch}, "
           f"threads {args.threads or 'default'}, {platform.processor() or platform.machine()}")
     print(format_table(results))
+    print(f"× first: ns/particle-step over N = {sizes[0]}'s, the median of {args.repeats} rounds "
+          "that time every size in turn")
     for r in results:
         took = f"prepared in {r.prep_seconds:.0f} s" if r.prep_seconds else "from the cache"
         print(f"N = {r.n}: {r.prep} preparation ({r.prep_recipe}), {took}")
