@@ -188,10 +188,10 @@ def run_benches(sizes: list[int], steps: int = 2000, repeats: int = 5, arch: str
                 prep: str = "auto", log=None,
                 quick_tau: tuple[float, float] | None = None) -> list[BenchResult]:
     """Time the bench drum at each of ``sizes`` grains, interleaved: every size is prepared and
-    warmed up first (all stay alive), then each of ``repeats`` rounds runs ``steps`` steps of
-    every size (:func:`interleaved`). A shared machine's slow spells then fall on every size
-    alike, and each result's ``vs_first`` — the median over rounds of its cost per
-    particle-step over the first size's in the same round — compares sizes fairly."""
+    warmed up first (all stay alive), then each of ``repeats`` rounds times ``steps`` steps of
+    every size (:func:`interleaved`, :func:`_repeat`). A shared machine's slow spells then fall
+    on every size alike, and each result's ``vs_first`` — the median over rounds of its cost
+    per particle-step over the first size's in the same round — compares sizes fairly."""
     sims, prep_times, rss = [], [], []
     try:
         for n in sizes:
@@ -204,11 +204,12 @@ def run_benches(sizes: list[int], steps: int = 2000, repeats: int = 5, arch: str
             sim.run(steps=steps)  # warm-up: compiles nothing new, touches the caches
             prep_times.append(prep_s)
             rss.append(_peak_rss_mb())
-        starts = [sim.rebuilds for sim in sims]
-        timings = interleaved([_repeat(sim, steps) for sim in sims], repeats)
+        builds: list[list[int]] = [[] for _ in sims]
+        timings = interleaved([_repeat(sim, steps, b) for sim, b in zip(sims, builds,
+                                                                         strict=True)], repeats)
         ratios = relative_cost(timings, sizes)
-        return [_result(sims[k], n, steps, timings[k], sims[k].rebuilds - starts[k],
-                        prep_times[k], rss[k], ratios[k], scaling, prep)
+        return [_result(sims[k], n, steps, timings[k], sum(builds[k]), prep_times[k], rss[k],
+                        ratios[k], scaling, prep)
                 for k, n in enumerate(sizes)]
     finally:
         for sim in sims:
@@ -235,11 +236,18 @@ def relative_cost(timings: list[list[tuple[float, float]]], sizes: list[int]) ->
             for ts, n in zip(timings, sizes, strict=True)]
 
 
-def _repeat(sim, steps: int):
+def _repeat(sim, steps: int, builds: list[int]):
+    """One timed repeat of ``sim`` (its list builds appended to ``builds``), after an untimed
+    tenth as many steps: the other sizes' rounds have evicted its working set, and a small drum
+    timed cold would pay for reloading it (~5 % at N = 800 after N = 10⁵)."""
     def run() -> tuple[float, float]:
+        sim.run(steps=max(1, steps // 10))
+        r0 = sim.rebuilds
         t, c = time.perf_counter(), time.process_time()
         sim.run(steps=steps)
-        return time.perf_counter() - t, time.process_time() - c
+        wall, cpu = time.perf_counter() - t, time.process_time() - c
+        builds.append(sim.rebuilds - r0)
+        return wall, cpu
 
     return run
 
