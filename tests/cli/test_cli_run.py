@@ -85,3 +85,11 @@ def test_startup_is_measured_in_fresh_processes(tmp_path):
         stages = r.import_s + r.simulation_s + r.first_frame_s
         assert 0 < stages < r.total_s  # the process also starts and exits the interpreter
     assert "warm" in format_startup(res) and "cold" in format_startup(res)
+
+
+def test_bench_refuses_sizing_keys_and_bad_keys_in_one_line(run_cli):
+    """``tmill bench --set`` takes scene keys, not the ones the bench sizes itself, and a bad key
+    is refused before any drum is prepared."""
+    assert_one_line_error(run_cli("bench", "--set", "grains.count=5"), "grains.count", "--sizes")
+    assert_one_line_error(run_cli("bench", "--froude", "--set", "mill.omega=3"), "mill.omega")
+    assert_one_line_error(run_cli("bench", "--set", "engine.skinn=0.04"), "skinn")

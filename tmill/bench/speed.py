@@ -31,6 +31,9 @@ SCALINGS = ("omega", "froude")
 #: How the rotating state is prepared; "auto": full up to :data:`QUICK_FROM` grains, else quick.
 PREPS = ("auto", "full", "quick")
 QUICK_FROM = 12_800
+#: The scene keys :func:`bench_scene` sets from the size: not the user's to override.
+SIZING_KEYS = ("grains.count", "mill.diameter", "mill.omega", "run.settle_time",
+               "run.spinup_time", "run.measure_time")
 #: The paper drum's diameter (cm), grain count and surface tilt of the quick preparation's bed:
 #: the full preparation's centre-of-mass angle at N = 800 (degrees, towards +x).
 D0, N0, TILT_DEG = 8.0, 800, 31.0
@@ -58,6 +61,7 @@ class BenchResult:
     field_mb: float  # Taichi fields of the simulation (MB = 10⁶ bytes)
     peak_rss_mb: float  # peak resident memory once this size was warmed up (earlier sizes alive)
     vs_first: float  # ns/particle-step over the first size's, median of interleaved rounds
+    overrides: dict[str, Any] = dataclasses.field(default_factory=dict)  # scene keys set
 
 
 #: Bumped whenever the checkpoint layout changes (2: ``x_prev`` for the crossing correction;
@@ -185,20 +189,21 @@ def prepared(n: int, arch: str = "cpu", threads: int | None = None, use_cache: b
 
 def run_benches(sizes: list[int], steps: int = 2000, repeats: int = 5, arch: str = "cpu",
                 threads: int | None = None, use_cache: bool = True, scaling: str = "omega",
-                prep: str = "auto", log=None,
-                quick_tau: tuple[float, float] | None = None) -> list[BenchResult]:
+                prep: str = "auto", log=None, quick_tau: tuple[float, float] | None = None,
+                overrides: dict[str, Any] | None = None) -> list[BenchResult]:
     """Time the bench drum at each of ``sizes`` grains, interleaved: every size is prepared and
     warmed up first (all stay alive), then each of ``repeats`` rounds times ``steps`` steps of
     every size (:func:`interleaved`, :func:`_repeat`). A shared machine's slow spells then fall
     on every size alike, and each result's ``vs_first`` — the median over rounds of its cost
-    per particle-step over the first size's in the same round — compares sizes fairly."""
+    per particle-step over the first size's in the same round — compares sizes fairly.
+    ``overrides``: scene keys for every size (:func:`bench_scene`)."""
     sims, prep_times, rss = [], [], []
     try:
         for n in sizes:
             if log:
                 log(f"N = {n}: preparing (cached after the first time) and warming up ...")
-            sim, prep_s = prepared(n, arch, threads, use_cache, log=log, scaling=scaling,
-                                   prep=prep, quick_tau=quick_tau)
+            sim, prep_s = prepared(n, arch, threads, use_cache, log=log, overrides=overrides,
+                                   scaling=scaling, prep=prep, quick_tau=quick_tau)
             sims.append(sim)
             sim.steps_per_call = steps
             sim.run(steps=steps)  # warm-up: compiles nothing new, touches the caches
@@ -208,8 +213,9 @@ def run_benches(sizes: list[int], steps: int = 2000, repeats: int = 5, arch: str
         timings = interleaved([_repeat(sim, steps, b) for sim, b in zip(sims, builds,
                                                                          strict=True)], repeats)
         ratios = relative_cost(timings, sizes)
-        return [_result(sims[k], n, steps, timings[k], sum(builds[k]), prep_times[k], rss[k],
-                        ratios[k], scaling, prep)
+        return [dataclasses.replace(
+                    _result(sims[k], n, steps, timings[k], sum(builds[k]), prep_times[k], rss[k],
+                            ratios[k], scaling, prep), overrides=dict(overrides or {}))
                 for k, n in enumerate(sizes)]
     finally:
         for sim in sims:

@@ -27,6 +27,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--quick-tau", default=None, metavar="DAMP,RELEASE",
                    help="durations of the quick preparation's damped and released phases in "
                         "units of √(D/g) (default 0.15,3; shorter ones are not a steady state)")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a scene key of every size's drum, e.g. --set engine.skin=0.04 "
+                        "or --set contact.model=hooke_history (repeatable; the drum's size, Ω "
+                        "and schedule are the bench's)")
     p.add_argument("--steps", type=int, default=2000, help="steps per timed repeat")
     p.add_argument("--repeats", type=int, default=5, help="timed repeats (median reported)")
     p.add_argument("--arch", default="cpu", choices=ARCHES)
@@ -49,9 +53,18 @@ def main(args: argparse.Namespace) -> int:
         raise TmillError("--sizes: give grain counts ≥ 2")
     if args.steps < 1 or args.repeats < 1:
         raise TmillError("--steps and --repeats must be ≥ 1")
-    from tmill.bench.speed import format_table, run_benches, to_json
+    from tmill.bench.speed import SIZING_KEYS, bench_scene, format_table, run_benches, to_json
+    from tmill.scene import parse_override
 
+    overrides = dict(parse_override(o) for o in args.overrides)
+    for key in overrides:
+        if key in SIZING_KEYS:
+            raise TmillError(f"--set {key}: the bench sizes the drum and its schedule itself "
+                             "(--sizes, --froude); override another key")
     scaling = "froude" if args.froude else "omega"
+    if overrides:  # a bad key or value: one line now, not after preparing the first size
+        bench_scene(sizes[0], overrides={**overrides, "grains.count": 2}, scaling=scaling)
+
     quick_tau = None
     if args.quick_tau:
         try:
@@ -63,11 +76,13 @@ def main(args: argparse.Namespace) -> int:
     results = run_benches(sizes, args.steps, args.repeats, args.arch, args.threads,
                           use_cache=not args.no_cache, scaling=scaling, prep=args.prep,
                           log=lambda msg: print(msg, file=sys.stderr, flush=True),
-                          quick_tau=quick_tau)
+                          quick_tau=quick_tau, overrides=overrides)
     how = ("at the paper's Froude number Fr = 0.41 (Ω = 10 rad/s × √(8 cm/D))" if args.froude
            else "at the paper's Ω = 10 rad/s (Fr = Ω²D/2g grows with D)")
     print(f"tmill bench — paper drum scaled to equal fill {how}, dt = 5 µs, arch {args.arch}, "
           f"threads {args.threads or 'default'}, {platform.processor() or platform.machine()}")
+    if overrides:
+        print("scene keys set: " + ", ".join(f"{k} = {v!r}" for k, v in overrides.items()))
     print(format_table(results))
     print(f"× first: ns/particle-step over N = {sizes[0]}'s, the median of {args.repeats} rounds "
           "that time every size in turn")
