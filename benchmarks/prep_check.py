@@ -28,7 +28,7 @@ import time
 
 import numpy as np
 
-from tmill.bench import speed
+from tmill.bench import prepare, speed
 
 
 def block(a, blocks: int = 10) -> tuple[float, float]:
@@ -51,8 +51,7 @@ def trace(n: int, prep: str, samples: int, threads: int | None, scaling: str,
     for k in range(samples):
         sim.run(steps=every)
         x, _ = sim.kinematics()
-        xc, yc = float(m @ x[:, 0]) / m.sum(), float(m @ x[:, 1]) / m.sum()
-        ang.append(math.degrees(math.atan2(xc, -yc)))
+        ang.append(prepare.com_angle_deg(x, m))
         if k % 5 == 4:
             torque.append(sim.frame().wall_torque)
             sim.reset_torque_average()

@@ -19,7 +19,6 @@ from __future__ import annotations
 import argparse
 import datetime
 import json
-import math
 import os
 import sys
 import time
@@ -60,9 +59,8 @@ def main() -> int:
         wall = time.perf_counter() - t0
         builds = sim.rebuilds - r0
         x, _ = sim.kinematics()
-        xc, yc = float(m @ x[:, 0]) / m.sum(), float(m @ x[:, 1]) / m.sum()
         row = {"t_tau": release + (b + 1) * block_steps * sc.dt / tau,
-               "angle_deg": math.degrees(math.atan2(xc, -yc)),
+               "angle_deg": prepare.com_angle_deg(x, m),
                "torque": sim.frame().wall_torque,
                "contacts_per_grain": len(sim.contacts()) / a.size,
                "steps_per_build": block_steps / max(builds, 1),

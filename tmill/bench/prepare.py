@@ -47,6 +47,16 @@ def tau(diameter: float, g: float = 981.0) -> float:
     return math.sqrt(diameter / g)
 
 
+def com_angle_deg(position: np.ndarray, mass: np.ndarray) -> float:
+    """The charge's centre-of-mass angle atan2(x_cm, −y_cm) (degrees, towards +x; 0 straight
+    below the axis) of grains at ``position`` ((N, 2) cm, or (N, 3) with φ last; drum axis at the
+    origin) with ``mass`` ((N,) g): the bed's tilt that the quick preparation starts from and the
+    checks compare."""
+    m = np.asarray(mass, dtype=np.float64)
+    xc, yc = (m @ np.asarray(position, dtype=np.float64)[:, :2]) / m.sum()
+    return math.degrees(math.atan2(float(xc), -float(yc)))
+
+
 def scene_radii(scene) -> np.ndarray:
     """The radii a random insertion of ``scene``'s grains draws (the generator's first draws)."""
     g = scene.grains

@@ -213,9 +213,8 @@ def run_benches(sizes: list[int], steps: int = 2000, repeats: int = 5, arch: str
         timings = interleaved([_repeat(sim, steps, b) for sim, b in zip(sims, builds,
                                                                          strict=True)], repeats)
         ratios = relative_cost(timings, sizes)
-        return [dataclasses.replace(
-                    _result(sims[k], n, steps, timings[k], sum(builds[k]), prep_times[k], rss[k],
-                            ratios[k], scaling, prep), overrides=dict(overrides or {}))
+        return [_result(sims[k], n, steps, timings[k], sum(builds[k]), prep_times[k], rss[k],
+                        ratios[k], scaling, prep, overrides)
                 for k, n in enumerate(sizes)]
     finally:
         for sim in sims:
@@ -259,8 +258,8 @@ def _repeat(sim, steps: int, builds: list[int]):
 
 
 def _result(sim, n: int, steps: int, timing: list[tuple[float, float]], rebuilds: int,
-            prep_s: float, peak_rss: float, vs_first: float, scaling: str,
-            prep: str) -> BenchResult:
+            prep_s: float, peak_rss: float, vs_first: float, scaling: str, prep: str,
+            overrides: dict[str, Any] | None) -> BenchResult:
     scene = sim.scene
     times = [t for t, _ in timing]
     med = statistics.median(times)
@@ -282,6 +281,7 @@ def _result(sim, n: int, steps: int, timing: list[tuple[float, float]], rebuilds
         contacts_per_grain=contacts,
         prep_seconds=prep_s, ns_per_particle_step=1e9 * med / (n * steps),
         field_mb=sim.memory_bytes() / 1e6, peak_rss_mb=peak_rss, vs_first=vs_first,
+        overrides=dict(overrides or {}),
     )
 
 
